@@ -1,0 +1,28 @@
+# Quick start: `make run` and `make test`. Both create .venv if it is missing and install the
+# package with everything it needs (SUMO comes from the eclipse-sumo / libsumo wheels).
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+SCENARIO ?= scenarios/grid-smoke.yaml
+
+.PHONY: run test lint bench clean-venv
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	@touch $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/python -m rhcsumo run $(SCENARIO)
+
+test: $(STAMP)
+	$(BIN)/python -m ruff check rhcsumo tests benchmarks
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_smoke.py
+
+clean-venv:
+	rm -rf $(VENV)

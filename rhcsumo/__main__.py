@@ -1,0 +1,5 @@
+import sys
+
+from rhcsumo.cli import main
+
+sys.exit(main())

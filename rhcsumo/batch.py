@@ -1,0 +1,198 @@
+"""Run every dispatcher of a scenario, each in its own process, and compare them.
+
+libsumo allows one simulation per process, so each run gets a fresh ``spawn`` process; ``jobs``
+of them run at once. All runs of a scenario see identical demand and fleet placement (they are
+drawn from the scenario's seed before SUMO starts).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import queue as queue_module
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from tqdm import tqdm
+
+from rhcsumo.config import Scenario, dispatcher_label
+from rhcsumo.network import generate_grid
+
+# Rows of the comparison table: (summary key, label, format).
+COMPARISON_ROWS: list[tuple[str, str, str]] = [
+    ("status", "status", "{}"),
+    ("requests_total", "requests", "{:d}"),
+    ("requests_served", "served (picked up)", "{:d}"),
+    ("requests_unserved", "unserved", "{:d}"),
+    ("requests_abandoned", "  of which abandoned", "{:d}"),
+    ("service_rate", "service rate", "{:.1%}"),
+    ("wait_mean_s", "wait mean [s]", "{:.1f}"),
+    ("wait_median_s", "wait median [s]", "{:.1f}"),
+    ("wait_p95_s", "wait p95 [s]", "{:.1f}"),
+    ("idle_km", "idle km (empty)", "{:.1f}"),
+    ("vacant_km", "  vacant/reposition km", "{:.1f}"),
+    ("to_pickup_km", "  to-pickup km", "{:.1f}"),
+    ("idle_km_per_taxi", "idle km per taxi", "{:.2f}"),
+    ("occupied_km", "occupied km", "{:.1f}"),
+    ("mismatch_mean", "supply-demand mismatch", "{:.3f}"),
+    ("mean_speed_mps", "mean speed [km/h]", "kmh"),
+    ("time_loss_total_h", "time loss [veh h]", "{:.2f}"),
+    ("teleports", "teleports", "{:d}"),
+    ("wall_time_s", "wall time [s]", "{:.1f}"),
+    ("real_time_factor", "real-time factor", "{:.0f}x"),
+]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    folder: Path
+    summaries: dict[str, dict[str, Any]]
+
+    @property
+    def all_completed(self) -> bool:
+        return all(s.get("status") == "completed" for s in self.summaries.values())
+
+
+def new_invocation_folder(output: Path, scenario_name: str, now: datetime | None = None) -> Path:
+    """``output/<scenario>/<UTC timestamp>[-k]``, created fresh; nothing existing is reused."""
+    stamp = (now or datetime.now(UTC)).strftime("%Y%m%dT%H%M%SZ")
+    base = output / scenario_name
+    base.mkdir(parents=True, exist_ok=True)
+    for k in range(1, 1000):
+        candidate = base / (stamp if k == 1 else f"{stamp}-{k}")
+        try:
+            candidate.mkdir()
+        except FileExistsError:
+            continue
+        return candidate
+    raise FileExistsError(f"too many runs named {stamp} in {base}")
+
+
+def network_file_for(scenario: Scenario, folder: Path) -> Path:
+    """The scenario's network file, generating it into ``folder`` when the scenario asks for it."""
+    if scenario.network.path is not None:
+        return scenario.network.path
+    generator = scenario.network.generator
+    if generator is None:  # NetworkConfig guarantees one of the two
+        raise TypeError("network has neither a path nor a generator")
+    return generate_grid(generator, folder / "network.net.xml.gz")
+
+
+def _child(
+    resolved: dict[str, Any], label: str, network_file: str, run_dir: str, progress_queue: Any
+) -> dict[str, Any]:
+    """Entry point of a run process (module level, so that spawn can import it)."""
+    from rhcsumo.runner import run_dispatcher
+
+    scenario = Scenario.model_validate(resolved)
+
+    def progress(elapsed_s: float) -> None:
+        progress_queue.put((label, elapsed_s))
+
+    return run_dispatcher(
+        scenario, label, Path(network_file), Path(run_dir), progress, capture_console=True
+    )
+
+
+def run_scenario(scenario: Scenario, jobs: int = 1, show_progress: bool = True) -> BatchResult:
+    """Run every listed dispatcher in its own process; write the comparison beside the runs."""
+    folder = new_invocation_folder(scenario.output.folder, scenario.name)
+    network_file = network_file_for(scenario, folder)
+    labels = [dispatcher_label(d) for d in scenario.dispatchers]
+    resolved = scenario.resolved()
+    duration = scenario.simulation.duration_s
+    summaries: dict[str, dict[str, Any]] = {}
+    context = mp.get_context("spawn")
+    with context.Manager() as manager:
+        progress_queue = manager.Queue()
+        bars = {
+            label: tqdm(
+                total=duration,
+                desc=f"{label:>14}",
+                unit="sim s",
+                position=i,
+                disable=not show_progress,
+                leave=True,
+                bar_format="{desc} {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} sim s "
+                "[{elapsed}<{remaining}]",
+            )
+            for i, label in enumerate(labels)
+        }
+        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=context) as pool:
+            futures: dict[str, Future[dict[str, Any]]] = {
+                label: pool.submit(
+                    _child, resolved, label, str(network_file), str(folder / label), progress_queue
+                )
+                for label in labels
+            }
+            while not all(f.done() for f in futures.values()):
+                _drain(progress_queue, bars, timeout=0.2)
+            _drain(progress_queue, bars, timeout=0.0)
+            for label, future in futures.items():
+                try:
+                    summaries[label] = future.result()
+                except Exception as exc:  # the process itself died (not a failed run)
+                    summaries[label] = {
+                        "dispatcher": label,
+                        "status": "failed",
+                        "reason": f"run process died: {exc!r}",
+                    }
+        for bar in bars.values():
+            bar.close()
+    table = comparison_table(summaries)
+    table.to_csv(folder / "comparison.csv")
+    (folder / "comparison.md").write_text(comparison_markdown(summaries) + "\n", encoding="utf-8")
+    return BatchResult(folder=folder, summaries=summaries)
+
+
+def _drain(progress_queue: Any, bars: dict[str, tqdm], timeout: float) -> None:
+    try:
+        label, elapsed = (
+            progress_queue.get(timeout=timeout) if timeout else progress_queue.get_nowait()
+        )
+    except queue_module.Empty:
+        return
+    while True:
+        bar = bars[label]
+        bar.update(elapsed - bar.n)
+        try:
+            label, elapsed = progress_queue.get_nowait()
+        except queue_module.Empty:
+            return
+
+
+def _format(value: Any, fmt: str) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and math.isnan(value):
+        return "n/a"
+    if fmt == "kmh":
+        return f"{value * 3.6:.1f}"
+    try:
+        return fmt.format(value)
+    except (ValueError, TypeError):
+        return str(value)
+
+
+def comparison_table(summaries: dict[str, dict[str, Any]]) -> pd.DataFrame:
+    """Metrics (rows) by dispatcher (columns), raw values."""
+    return pd.DataFrame(
+        {
+            label: {key: s.get(key) for key, _, _ in COMPARISON_ROWS}
+            for label, s in summaries.items()
+        }
+    )
+
+
+def comparison_markdown(summaries: dict[str, dict[str, Any]]) -> str:
+    labels = list(summaries)
+    lines = ["| metric | " + " | ".join(labels) + " |", "|---|" + "---:|" * len(labels)]
+    for key, name, fmt in COMPARISON_ROWS:
+        cells = [_format(summaries[label].get(key), fmt) for label in labels]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    reasons = [f"- {label}: {s['reason']}" for label, s in summaries.items() if s.get("reason")]
+    return "\n".join(lines + (["", *reasons] if reasons else []))

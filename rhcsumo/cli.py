@@ -1,0 +1,103 @@
+"""Command line: ``python -m rhcsumo run|validate ...``.
+
+User errors print one line and exit with status 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from rhcsumo.errors import RhcsumoError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rhcsumo",
+        description="Receding-horizon taxi dispatch co-simulated with SUMO.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="run every dispatcher of a scenario and compare them")
+    run.add_argument("scenario", help="scenario YAML file")
+    run.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario value, e.g. --set dispatch.period_s=300 (repeatable)",
+    )
+    run.add_argument(
+        "--jobs",
+        "-j",
+        type=int,
+        default=None,
+        help="runs at once, one process each (default: min(dispatchers, CPUs))",
+    )
+    run.add_argument("--no-progress", action="store_true", help="do not show progress bars")
+
+    validate = commands.add_parser("validate", help="check a scenario without starting SUMO")
+    validate.add_argument("scenario", help="scenario YAML file")
+    validate.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario value (repeatable)",
+    )
+    return parser
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from rhcsumo.config import dispatcher_label, load_scenario
+
+    scenario = load_scenario(args.scenario, args.overrides)
+    sim = scenario.simulation
+    labels = ", ".join(dispatcher_label(d) for d in scenario.dispatchers)
+    network = scenario.network.path or f"generated {scenario.network.generator.kind}"
+    print(
+        f"{args.scenario}: valid scenario {scenario.name!r}: {sim.duration_s:g} s simulated, "
+        f"{scenario.fleet.size} taxis, {scenario.regions.n} regions, network {network}, "
+        f"dispatchers: {labels}"
+    )
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    import os
+
+    from rhcsumo.batch import comparison_markdown, run_scenario
+    from rhcsumo.config import load_scenario
+
+    scenario = load_scenario(args.scenario, args.overrides)
+    if args.jobs is not None and args.jobs < 1:
+        raise RhcsumoError(f"--jobs must be >= 1 (got {args.jobs})")
+    jobs = args.jobs or min(len(scenario.dispatchers), os.cpu_count() or 1)
+    result = run_scenario(scenario, jobs=jobs, show_progress=not args.no_progress)
+    print()
+    print(comparison_markdown(result.summaries))
+    print(f"\nresults: {result.folder}")
+    return 0 if result.all_completed else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    handlers = {"run": _cmd_run, "validate": _cmd_validate}
+    try:
+        return handlers[args.command](args)
+    except RhcsumoError as exc:
+        if args.debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted; the runs that started wrote what they had recorded", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,443 @@
+"""The scenario: one typed, validated, frozen model loaded from YAML.
+
+Every user mistake becomes a one-line :class:`~rhcsumo.errors.ConfigError` that names the file,
+the key path and what was expected, for example::
+
+    scenarios/x.yaml: simulation.end_s: must be greater than 0 (got -5)
+
+Paths inside a scenario are relative to the scenario file. Command-line overrides
+(``--set dispatch.period_s=300``) are applied to the raw mapping and validated the same way.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    model_validator,
+)
+
+from rhcsumo.errors import ConfigError
+
+
+def _resolve_path(value: Any, info: ValidationInfo) -> Any:
+    """Turn a string into a Path relative to the scenario file's folder (from the context)."""
+    if isinstance(value, str):
+        value = Path(value).expanduser()
+    if isinstance(value, Path) and not value.is_absolute():
+        base = (info.context or {}).get("base_dir")
+        if base is not None:
+            value = (Path(base) / value).resolve()
+    return value
+
+
+ScenarioPath = Annotated[Path, BeforeValidator(_resolve_path)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class SimulationConfig(_Strict):
+    """The SUMO clock and process options."""
+
+    begin_s: float = Field(0.0, ge=0)
+    end_s: float = Field(gt=0)
+    step_length_s: float = Field(1.0, gt=0, le=10)
+    seed: int = Field(42, ge=0, lt=2**31)
+    sumo_options: list[str] = Field(default_factory=list)
+    gui: bool = False
+    progress_interval_s: float = Field(60.0, gt=0)
+
+    @model_validator(mode="after")
+    def _end_after_begin(self) -> SimulationConfig:
+        if self.end_s <= self.begin_s:
+            raise ValueError(
+                f"end_s must be after begin_s (got begin_s={self.begin_s:g}, end_s={self.end_s:g})"
+            )
+        return self
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.begin_s
+
+
+class GridGeneratorConfig(_Strict):
+    """A rectangular grid made with SUMO's netgenerate."""
+
+    kind: Literal["grid"] = "grid"
+    junctions_x: int = Field(5, ge=2, le=200)
+    junctions_y: int = Field(5, ge=2, le=200)
+    block_length_m: float = Field(200.0, ge=20, le=5000)
+    lanes: int = Field(2, ge=1, le=6)
+    speed_mps: float = Field(13.89, gt=0, le=70)
+
+
+class NetworkConfig(_Strict):
+    """Either an existing ``.net.xml[.gz]`` file or a generator spec (exactly one)."""
+
+    path: ScenarioPath | None = None
+    generator: GridGeneratorConfig | None = None
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> NetworkConfig:
+        if (self.path is None) == (self.generator is None):
+            raise ValueError("give exactly one of 'path' (a .net.xml[.gz] file) or 'generator'")
+        if self.path is not None:
+            if not self.path.name.endswith((".net.xml", ".net.xml.gz")):
+                raise ValueError(f"path must be a .net.xml or .net.xml.gz file (got {self.path})")
+            if not self.path.is_file():
+                raise ValueError(f"network file not found: {self.path}")
+        return self
+
+
+class RegionsConfig(_Strict):
+    """The paper's equal-area partition: ``grid: [rows, cols]`` over the network's bounding box."""
+
+    grid: list[Annotated[int, Field(ge=1, le=50)]] = Field(
+        default_factory=lambda: [4, 4], min_length=2, max_length=2
+    )
+
+    @property
+    def rows(self) -> int:
+        return self.grid[0]
+
+    @property
+    def cols(self) -> int:
+        return self.grid[1]
+
+    @property
+    def n(self) -> int:
+        return self.rows * self.cols
+
+
+class FleetConfig(_Strict):
+    """The taxis: how many, where they start, and their SUMO taxi-device timings."""
+
+    size: int = Field(ge=1, le=100_000)
+    placement: Literal["uniform", "per-region"] = "uniform"
+    per_region: list[Annotated[int, Field(ge=0)]] | None = None
+    person_capacity: int = Field(4, ge=1, le=20)
+    pickup_duration_s: float = Field(10.0, ge=0, le=3600)
+    dropoff_duration_s: float = Field(30.0, ge=0, le=3600)
+
+    @model_validator(mode="after")
+    def _per_region_consistent(self) -> FleetConfig:
+        if self.placement == "per-region":
+            if self.per_region is None:
+                raise ValueError("placement 'per-region' needs a 'per_region' list of counts")
+            if sum(self.per_region) != self.size:
+                raise ValueError(
+                    f"per_region counts add up to {sum(self.per_region)}, not size={self.size}"
+                )
+        elif self.per_region is not None:
+            raise ValueError("'per_region' is only used with placement: per-region")
+        return self
+
+
+class DemandConfig(_Strict):
+    """Synthetic Poisson requests: a rate per region per hour and a destination rule."""
+
+    kind: Literal["poisson"] = "poisson"
+    rate_per_region_per_hour: float | list[Annotated[float, Field(ge=0)]] = Field(...)
+    destination: Literal["uniform", "same-region", "other-region"] = "uniform"
+    min_trip_distance_m: float = Field(300.0, ge=0)
+    max_wait_s: float = Field(900.0, gt=0)
+
+    @model_validator(mode="after")
+    def _rate_non_negative(self) -> DemandConfig:
+        rate = self.rate_per_region_per_hour
+        if isinstance(rate, float) and rate < 0:
+            raise ValueError(f"rate_per_region_per_hour must be >= 0 (got {rate:g})")
+        return self
+
+    def rates(self, n_regions: int) -> list[float]:
+        rate = self.rate_per_region_per_hour
+        return [float(rate)] * n_regions if isinstance(rate, float) else list(rate)
+
+
+class DispatchConfig(_Strict):
+    """The two controller clocks shared by every dispatcher of a scenario.
+
+    ``period_s`` is the paper's t2, the dispatch slot over which the supply-demand mismatch is
+    measured; ``matching_period_s`` is how often open requests are matched to taxis.
+    """
+
+    period_s: float = Field(600.0, gt=0)
+    matching_period_s: float = Field(30.0, gt=0)
+
+
+class NoneDispatcherConfig(_Strict):
+    """No rebalancing: idle taxis wait where they dropped off; nearest vacant taxi per request."""
+
+    kind: Literal["none"]
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+$")
+
+
+class SumoGreedyDispatcherConfig(_Strict):
+    """SUMO's own ``device.taxi`` dispatch, measured in the same harness."""
+
+    kind: Literal["sumo-greedy"]
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+$")
+    algorithm: Literal["greedy", "greedyClosest", "greedyShared", "routeExtension"] = "greedy"
+    routing_algorithm: Literal["dijkstra", "astar", "CH", "CHWrapper"] = "dijkstra"
+
+
+DispatcherConfig = Annotated[
+    NoneDispatcherConfig | SumoGreedyDispatcherConfig, Field(discriminator="kind")
+]
+
+
+def dispatcher_label(cfg: NoneDispatcherConfig | SumoGreedyDispatcherConfig) -> str:
+    return cfg.name or cfg.kind
+
+
+class OutputConfig(_Strict):
+    folder: ScenarioPath = Field(default_factory=lambda: Path("results").resolve())
+
+
+class Scenario(_Strict):
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    simulation: SimulationConfig
+    network: NetworkConfig
+    regions: RegionsConfig = Field(default_factory=RegionsConfig)
+    fleet: FleetConfig
+    demand: DemandConfig
+    dispatch: DispatchConfig = Field(default_factory=DispatchConfig)
+    dispatchers: list[DispatcherConfig] = Field(min_length=1)
+    output: OutputConfig = Field(default_factory=OutputConfig)
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        n = self.regions.n
+        rate = self.demand.rate_per_region_per_hour
+        if isinstance(rate, list) and len(rate) != n:
+            raise ValueError(
+                f"demand.rate_per_region_per_hour has {len(rate)} values but regions.grid "
+                f"{self.regions.rows}x{self.regions.cols} has {n} regions"
+            )
+        if self.fleet.per_region is not None and len(self.fleet.per_region) != n:
+            raise ValueError(
+                f"fleet.per_region has {len(self.fleet.per_region)} values but there are "
+                f"{n} regions"
+            )
+        labels = [dispatcher_label(d) for d in self.dispatchers]
+        duplicates = sorted({x for x in labels if labels.count(x) > 1})
+        if duplicates:
+            raise ValueError(
+                f"dispatcher names must be unique (repeated: {', '.join(duplicates)}); "
+                "give each a distinct 'name'"
+            )
+        step = self.simulation.step_length_s
+        for key in ("period_s", "matching_period_s"):
+            value = getattr(self.dispatch, key)
+            if value < step:
+                raise ValueError(
+                    f"dispatch.{key} ({value:g} s) is shorter than simulation.step_length_s "
+                    f"({step:g} s)"
+                )
+        return self
+
+    def resolved(self) -> dict[str, Any]:
+        """The scenario as plain data with absolute paths: what a run folder records."""
+        return self.model_dump(mode="json")
+
+
+# ----------------------------------------------------------------------------- loading
+
+
+def _loc_str(loc: tuple[Any, ...]) -> str:
+    parts: list[str] = []
+    for item in loc:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+        elif item in ("none", "sumo-greedy") or str(item).startswith("function-"):
+            continue  # discriminated-union tags and validator names, not user keys
+        else:
+            parts.append(("." if parts else "") + str(item))
+    return "".join(parts) or "(top level)"
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
+    """The field names of the model that holds the unknown key at ``loc``."""
+    current: Any = model
+    for item in loc[:-1]:
+        if isinstance(item, int):
+            continue
+        if item in _TAGGED:
+            current = _TAGGED[item]
+            continue
+        model_cls = _unwrap(current)
+        if model_cls is None or item not in model_cls.model_fields:
+            return None
+        current = model_cls.model_fields[item].annotation
+    model_cls = _unwrap(current)
+    return list(model_cls.model_fields) if model_cls is not None else None
+
+
+_TAGGED: dict[str, type[BaseModel]] = {
+    "none": NoneDispatcherConfig,
+    "sumo-greedy": SumoGreedyDispatcherConfig,
+}
+
+
+def _unwrap(annotation: Any) -> Any:
+    """Peel Optional / list / Annotated down to a model class when there is exactly one."""
+    import typing
+
+    seen = 0
+    while seen < 10:
+        seen += 1
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            return annotation
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if len(models) == 1:
+            return models[0]
+        if len(args) >= 1 and typing.get_origin(annotation) in (list, typing.Annotated):
+            annotation = args[0]
+            continue
+        return annotation if args == [] else None
+    return None
+
+
+_MESSAGE_REWRITES = [
+    (re.compile(r"^Input should be greater than or equal to (.+)$"), r"must be >= \1"),
+    (re.compile(r"^Input should be greater than (.+)$"), r"must be greater than \1"),
+    (re.compile(r"^Input should be less than or equal to (.+)$"), r"must be <= \1"),
+    (re.compile(r"^Input should be less than (.+)$"), r"must be less than \1"),
+    (re.compile(r"^Value error, "), ""),
+]
+
+
+def _describe(error: dict[str, Any]) -> str:
+    loc = tuple(error["loc"])
+    where = _loc_str(loc)
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        allowed = _allowed_keys(Scenario, loc)
+        hint = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
+        return f"{where}: unknown key{hint}"
+    if kind == "union_tag_invalid":
+        tag = error.get("ctx", {}).get("tag", error.get("input"))
+        return f"{where}: unknown dispatcher kind {tag!r}; choose one of: {', '.join(_TAGGED)}"
+    if kind == "missing":
+        return f"{where}: required key is missing"
+    message = str(error["msg"])
+    for pattern, replacement in _MESSAGE_REWRITES:
+        message = pattern.sub(replacement, message)
+    got = error.get("input")
+    shown = "" if kind.startswith("value_error") or isinstance(got, dict) else f" (got {got!r})"
+    if where == "(top level)":
+        return f"{message}{shown}"
+    return f"{where}: {message}{shown}"
+
+
+def format_validation_error(source: str, exc: ValidationError) -> str:
+    """One line: the source, then each problem as ``key.path: what was expected``."""
+    seen: list[str] = []
+    for error in exc.errors(include_url=False):
+        text = _describe(dict(error))
+        if text not in seen:
+            seen.append(text)
+    return f"{source}: " + "; ".join(seen)
+
+
+def parse_override(text: str) -> tuple[list[str | int], Any]:
+    """Split ``a.b.0.c=VALUE`` into its key path and a YAML-parsed value."""
+    if "=" not in text:
+        raise ConfigError(
+            f"--set {text!r}: expected KEY.PATH=VALUE, for example dispatch.period_s=300"
+        )
+    key, raw = text.split("=", 1)
+    if not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"--set {text!r}: empty key in the path {key!r}")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {text!r}: the value is not valid YAML ({exc})") from None
+    path: list[str | int] = [int(p) if p.isdigit() else p for p in key.split(".")]
+    return path, value
+
+
+def apply_override(data: dict[str, Any], text: str) -> dict[str, Any]:
+    """Return a copy of the raw scenario mapping with one ``--set`` override applied."""
+    import copy
+
+    path, value = parse_override(text)
+    result = copy.deepcopy(data)
+    node: Any = result
+    for depth, part in enumerate(path[:-1]):
+        where = ".".join(str(p) for p in path[: depth + 1])
+        if isinstance(node, list):
+            if not isinstance(part, int) or not 0 <= part < len(node):
+                raise ConfigError(
+                    f"--set {text!r}: {where} is not an index of a list of {len(node)}"
+                )
+            node = node[part]
+        elif isinstance(node, dict):
+            node = node.setdefault(part, {})
+        else:
+            raise ConfigError(f"--set {text!r}: {where} is not a section")
+    last = path[-1]
+    if isinstance(node, list):
+        if not isinstance(last, int) or not 0 <= last < len(node):
+            raise ConfigError(f"--set {text!r}: {last} is not an index of a list of {len(node)}")
+        node[last] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ConfigError(f"--set {text!r}: cannot set a key inside a value")
+    return result
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    """Read a YAML mapping; syntax errors name the line and column."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: scenario file not found") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the scenario file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown place"
+        raise ConfigError(f"{path}: invalid YAML at {where}: {exc.problem}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: invalid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        kind = "empty" if data is None else f"a {type(data).__name__}"
+        raise ConfigError(
+            f"{path}: a scenario must be a mapping of sections, but the file is {kind}"
+        )
+    return data
+
+
+def validate_scenario(data: dict[str, Any], source: str, base_dir: Path) -> Scenario:
+    try:
+        return Scenario.model_validate(data, context={"base_dir": base_dir})
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, exc)) from None
+
+
+def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load, override and validate a scenario file; raise ConfigError with one line on failure."""
+    path = Path(path)
+    data = read_yaml(path)
+    for text in overrides:
+        data = apply_override(data, text)
+    source = str(path) + (" (with --set overrides)" if overrides else "")
+    return validate_scenario(data, source, path.resolve().parent)

@@ -1,0 +1,540 @@
+"""One run: one dispatcher on one scenario, SUMO in the loop, written to its own folder.
+
+The controller loop reads as the brief asks: add due requests, step SUMO, snapshot, account
+distances, track requests; every matching period drop requests that waited too long, decide and
+apply orders, and record a row; every dispatch slot record the supply in each region.
+
+Files of a run folder: ``scenario.yaml`` (resolved), ``manifest.json``, ``steps.parquet`` (a row
+per matching period), ``slots.parquet`` (a row per dispatch slot and region), ``requests.parquet``
+(a row per request), ``taxis.parquet`` (a row per taxi), ``summary.json``, ``run.log``, and
+SUMO's own ``sumo.log`` and ``tripinfo.xml``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import resource
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from rhcsumo.config import Scenario, dispatcher_label
+from rhcsumo.demand import initial_taxi_edges, poisson_requests
+from rhcsumo.dispatch import Dispatcher, OpenRequest, make_dispatcher
+from rhcsumo.errors import RhcsumoError
+from rhcsumo.manifest import build_manifest
+from rhcsumo.metrics import (
+    N_TAXI_STATES,
+    accumulate_state_distance,
+    space_mean_speed,
+    state_distance_km,
+    supply_demand_mismatch,
+    wait_statistics,
+)
+from rhcsumo.network import RoadNetwork, edges_by_region, load_network
+from rhcsumo.regions import GridPartition
+from rhcsumo.sim import FleetSnapshot, SumoAdapter, parse_tripinfo, sumo_command, write_fleet_routes
+from rhcsumo.states import UNASSIGNED, TaxiState
+from rhcsumo.tracking import RequestTracker
+
+log = logging.getLogger("rhcsumo")
+
+# Named seed streams so that demand and fleet placement never share random numbers.
+SEED_STREAM_DEMAND = 1
+SEED_STREAM_FLEET = 2
+_EPS = 1e-6
+
+# Summary keys that depend on the machine and the clock, not on the scenario and seed.
+WALL_CLOCK_KEYS = ("wall_time_s", "real_time_factor", "peak_rss_mb", "started_at", "finished_at")
+
+
+@dataclass(frozen=True)
+class RunInputs:
+    """Everything a run needs before SUMO starts; identical for every dispatcher of a scenario."""
+
+    network: RoadNetwork
+    partition: GridPartition
+    requests: pd.DataFrame
+    taxi_ids: list[str]
+    start_edges: list[str]
+
+
+def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
+    """Network, regions, requests and fleet placement, drawn from the scenario's seed (pure)."""
+    network = load_network(network_file)
+    partition = network.partition(scenario.regions.rows, scenario.regions.cols)
+    region_edges = edges_by_region(network, partition)
+    empty = [j for j, edges in enumerate(region_edges) if edges.size == 0]
+    if empty:
+        log.warning("regions without any taxi-usable edge: %s", ", ".join(map(str, empty)))
+    seed = scenario.simulation.seed
+    demand = scenario.demand
+    requests = poisson_requests(
+        np.random.default_rng([seed, SEED_STREAM_DEMAND]),
+        region_edges,
+        network.edge_ids,
+        network.edge_mid_xy,
+        network.edge_length_m,
+        demand.rates(partition.n),
+        scenario.simulation.begin_s,
+        scenario.simulation.end_s,
+        demand.destination,
+        demand.min_trip_distance_m,
+    )
+    fleet = scenario.fleet
+    start = initial_taxi_edges(
+        np.random.default_rng([seed, SEED_STREAM_FLEET]),
+        region_edges,
+        fleet.size,
+        fleet.placement,
+        fleet.per_region,
+    )
+    taxi_ids = [f"taxi{i:04d}" for i in range(fleet.size)]
+    return RunInputs(
+        network=network,
+        partition=partition,
+        requests=requests,
+        taxi_ids=taxi_ids,
+        start_edges=[network.edge_ids[e] for e in start],
+    )
+
+
+def slot_table(
+    slot_starts: np.ndarray,
+    vacant_per_region: np.ndarray,
+    request_times: np.ndarray,
+    request_regions: np.ndarray,
+    period_s: float,
+) -> pd.DataFrame:
+    """One row per (slot, region): vacant taxis at the slot's start, requests arising in it, and
+    the slot's supply-demand mismatch (same value on every row of a slot)."""
+    k, n = vacant_per_region.shape
+    requests = np.zeros((k, n), dtype=np.int64)
+    if request_times.size:
+        slot = np.floor((request_times - slot_starts[0]) / period_s + _EPS).astype(np.int64)
+        keep = (slot >= 0) & (slot < k)
+        np.add.at(requests, (slot[keep], request_regions[keep]), 1)
+    mismatch = np.array(
+        [supply_demand_mismatch(vacant_per_region[i], requests[i]) for i in range(k)]
+    )
+    return pd.DataFrame(
+        {
+            "slot": np.repeat(np.arange(k), n),
+            "start_s": np.repeat(slot_starts, n),
+            "region": np.tile(np.arange(n), k),
+            "vacant": vacant_per_region.reshape(-1).astype(np.int64),
+            "requests": requests.reshape(-1),
+            "mismatch": np.repeat(mismatch, n),
+        }
+    )
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> None:
+    text = json.dumps(payload, indent=2, sort_keys=True, allow_nan=True) + "\n"
+    _atomic_write_bytes(path, text.encode())
+
+
+def write_parquet(path: Path, frame: pd.DataFrame) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    frame.to_parquet(tmp, index=False)
+    os.replace(tmp, path)
+
+
+class _RunLog:
+    """Attach a file handler for this run's log to the package logger, and remove it after."""
+
+    def __init__(self, path: Path) -> None:
+        self.handler = logging.FileHandler(path, encoding="utf-8")
+        self.handler.setFormatter(
+            logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s")
+        )
+
+    def __enter__(self) -> None:
+        logger = logging.getLogger("rhcsumo")
+        logger.addHandler(self.handler)
+        logger.setLevel(logging.INFO)
+
+    def __exit__(self, *exc: object) -> None:
+        logging.getLogger("rhcsumo").removeHandler(self.handler)
+        self.handler.close()
+
+
+class Controller:
+    """The loop of one run. Holds the recorded tables until they are written."""
+
+    def __init__(
+        self, scenario: Scenario, inputs: RunInputs, dispatcher: Dispatcher, sim: SumoAdapter
+    ) -> None:
+        self.scenario = scenario
+        self.inputs = inputs
+        self.dispatcher = dispatcher
+        self.sim = sim
+        n_taxis = len(inputs.taxi_ids)
+        self.distance_m = np.zeros((n_taxis, N_TAXI_STATES))
+        self.prev_state = np.full(n_taxis, TaxiState.NOT_INSERTED, dtype=np.int8)
+        self.prev_odometer = np.zeros(n_taxis)
+        self.tracker = RequestTracker(inputs.requests["request_id"])
+        self.requests_by_id = inputs.requests.set_index("request_id")
+        self.step_rows: list[dict[str, Any]] = []
+        self.slot_starts: list[float] = []
+        self.slot_vacant: list[np.ndarray] = []
+        self.orders_refused = 0
+        self.abandoned = 0
+
+    # ----------------------------------------------------------------- the loop
+    def run(self, progress: Callable[[float], None] | None = None) -> None:
+        sim_cfg = self.scenario.simulation
+        dispatch = self.scenario.dispatch
+        requests = self.inputs.requests
+        times = requests["time_s"].to_numpy()
+        pending = 0
+        next_match = sim_cfg.begin_s + dispatch.matching_period_s
+        next_slot = sim_cfg.begin_s
+        next_progress = sim_cfg.begin_s + sim_cfg.progress_interval_s
+        now = self.sim.time_s
+        while now < sim_cfg.end_s - _EPS:
+            horizon = now + sim_cfg.step_length_s
+            while pending < len(times) and times[pending] < horizon - _EPS:
+                self._add_request(requests.iloc[pending], max(float(times[pending]), now))
+                pending += 1
+            self.sim.step()
+            now = self.sim.time_s
+            fleet = self.sim.snapshot()
+            accumulate_state_distance(
+                self.distance_m, self.prev_state, self.prev_odometer, fleet.odometer_m
+            )
+            self.prev_state, self.prev_odometer = fleet.state, fleet.odometer_m
+            self.tracker.update(now, self.sim.reservations(0))
+            if now >= next_slot - _EPS and next_slot < sim_cfg.end_s - _EPS:
+                self._record_slot(fleet)
+                next_slot += dispatch.period_s
+            if now >= next_match - _EPS:
+                self._match(now, fleet)
+                next_match += dispatch.matching_period_s
+            if progress is not None and now >= next_progress - _EPS:
+                progress(now - sim_cfg.begin_s)
+                next_progress += sim_cfg.progress_interval_s
+        if progress is not None:
+            progress(now - sim_cfg.begin_s)
+
+    def _add_request(self, row: pd.Series, depart_s: float) -> None:
+        self.sim.add_request(
+            row["request_id"],
+            row["origin_edge"],
+            float(row["origin_pos_m"]),
+            row["destination_edge"],
+            depart_s,
+        )
+
+    def _record_slot(self, fleet: FleetSnapshot) -> None:
+        vacant = fleet.state == TaxiState.VACANT
+        region = self.inputs.partition.region_of(fleet.xy[vacant])
+        counts = np.bincount(region, minlength=self.inputs.partition.n)
+        self.slot_starts.append(
+            self.scenario.simulation.begin_s
+            + len(self.slot_starts) * self.scenario.dispatch.period_s
+        )
+        self.slot_vacant.append(counts)
+
+    def _match(self, now: float, fleet: FleetSnapshot) -> None:
+        max_wait = self.scenario.demand.max_wait_s
+        open_requests: list[OpenRequest] = []
+        for res in self.sim.reservations(UNASSIGNED):
+            row = self.requests_by_id.loc[res.person]
+            if now - row["time_s"] > max_wait:
+                if self.sim.remove_person(res.person):
+                    self.tracker.abandon(res.person, now)
+                    self.abandoned += 1
+                continue
+            open_requests.append(
+                OpenRequest(
+                    res.id,
+                    res.person,
+                    float(row["time_s"]),
+                    (float(row["origin_x"]), float(row["origin_y"])),
+                    int(row["origin_region"]),
+                )
+            )
+        open_requests.sort(key=lambda r: (r.time_s, r.request_id))
+        orders = self.dispatcher.decide(now, fleet, open_requests)
+        for taxi, reservation in orders.assignments:
+            self.orders_refused += not self.sim.dispatch(taxi, reservation)
+        for taxi, edge, pos in orders.repositions:
+            self.orders_refused += not self.sim.reposition(taxi, edge, pos)
+        self._record_step(
+            now, fleet, len(open_requests), len(orders.assignments), len(orders.repositions)
+        )
+
+    def _record_step(
+        self, now: float, fleet: FleetSnapshot, n_open: int, n_assigned: int, n_repositioned: int
+    ) -> None:
+        state = fleet.state
+        km = state_distance_km(self.distance_m)
+        lives = self.tracker.lives.values()
+        moving = state >= 0
+        self.step_rows.append(
+            {
+                "time_s": now,
+                "vacant": int(np.sum(state == TaxiState.VACANT)),
+                "to_pickup": int(np.sum(state == TaxiState.TO_PICKUP)),
+                "occupied": int(np.sum(state >= TaxiState.OCCUPIED)),
+                "not_inserted": int(np.sum(state == TaxiState.NOT_INSERTED)),
+                "open_requests": n_open,
+                "assigned_now": n_assigned,
+                "repositioned_now": n_repositioned,
+                "served_total": sum(not math.isnan(x.pickup_s) for x in lives),
+                "delivered_total": sum(not math.isnan(x.dropoff_s) for x in lives),
+                "abandoned_total": self.abandoned,
+                "idle_km_total": km["idle_km"],
+                "occupied_km_total": km["occupied_km"],
+                "taxi_mean_speed_mps": float(fleet.speed_mps[moving].mean())
+                if moving.any()
+                else 0.0,
+                "vehicles_running": self.sim.running_vehicles(),
+                "teleports_total": self.sim.teleports,
+            }
+        )
+
+    # ----------------------------------------------------------------- tables
+    def tables(self) -> dict[str, pd.DataFrame]:
+        inputs = self.inputs
+        n = inputs.partition.n
+        vacant = np.array(self.slot_vacant).reshape(-1, n)
+        slots = slot_table(
+            np.asarray(self.slot_starts, dtype=float),
+            vacant,
+            inputs.requests["time_s"].to_numpy(),
+            inputs.requests["origin_region"].to_numpy(),
+            self.scenario.dispatch.period_s,
+        )
+        taxis = pd.DataFrame(
+            {
+                "taxi_id": inputs.taxi_ids,
+                "start_edge": inputs.start_edges,
+                "vacant_km": self.distance_m[:, TaxiState.VACANT] / 1000,
+                "to_pickup_km": self.distance_m[:, TaxiState.TO_PICKUP] / 1000,
+                "occupied_km": self.distance_m[:, TaxiState.OCCUPIED :].sum(axis=1) / 1000,
+            }
+        )
+        taxis["idle_km"] = taxis["vacant_km"] + taxis["to_pickup_km"]
+        steps = pd.DataFrame(self.step_rows)
+        return {
+            "steps": steps,
+            "slots": slots,
+            "requests": self.tracker.table(inputs.requests),
+            "taxis": taxis,
+        }
+
+
+def summarize(
+    tables: dict[str, pd.DataFrame],
+    tripinfo: dict[str, Any],
+    n_taxis: int,
+    teleports: int,
+    orders_refused: int,
+) -> dict[str, Any]:
+    """The scenario-determined metrics of a run (no wall-clock values)."""
+    requests, taxis, slots = tables["requests"], tables["taxis"], tables["slots"]
+    outcome = requests["outcome"]
+    served = int(outcome.isin(["onboard", "delivered"]).sum())
+    total = len(requests)
+    mismatch = slots.drop_duplicates("slot")["mismatch"].to_numpy()
+    vehicles = tripinfo["vehicles"]
+    taxi_set = set(taxis["taxi_id"])
+    background = [v for k, v in vehicles.items() if k not in taxi_set]
+    all_vehicles = list(vehicles.values())
+    km = {
+        key: float(taxis[key].sum())
+        for key in ("vacant_km", "to_pickup_km", "idle_km", "occupied_km")
+    }
+    sumo_occupied = sum(v["occupied_distance_m"] for k, v in vehicles.items() if k in taxi_set)
+    summary: dict[str, Any] = {
+        "taxis": n_taxis,
+        "requests_total": total,
+        "requests_served": served,
+        "requests_delivered": int((outcome == "delivered").sum()),
+        "requests_abandoned": int((outcome == "abandoned").sum()),
+        "requests_open_at_end": int((outcome == "open").sum()),
+        "requests_unserved": total - served,
+        "service_rate": served / total if total else float("nan"),
+        **wait_statistics(requests["wait_s"].to_numpy()),
+        **km,
+        "idle_km_per_taxi": km["idle_km"] / n_taxis,
+        "occupied_km_sumo": sumo_occupied / 1000,
+        "mismatch_mean": float(np.nanmean(mismatch))
+        if np.isfinite(mismatch).any()
+        else float("nan"),
+        "mismatch_slots": int(np.isfinite(mismatch).sum()),
+        "vehicles_total": len(all_vehicles),
+        "background_vehicles": len(background),
+        "mean_speed_mps": space_mean_speed(
+            np.array([v["route_length_m"] for v in all_vehicles]),
+            np.array([v["duration_s"] - v["stop_time_s"] for v in all_vehicles]),
+        ),
+        "time_loss_total_h": float(sum(v["time_loss_s"] for v in all_vehicles)) / 3600,
+        "teleports": teleports,
+        "orders_refused": orders_refused,
+    }
+    return summary
+
+
+def run_dispatcher(
+    scenario: Scenario,
+    label: str,
+    network_file: Path,
+    run_dir: Path,
+    progress: Callable[[float], None] | None = None,
+    capture_console: bool = False,
+) -> dict[str, Any]:
+    """Run one dispatcher of a scenario into ``run_dir`` (which must not exist); return the summary.
+
+    With ``capture_console`` (for a run process of its own) SUMO's console messages, which
+    libsumo writes straight to the process's stdout and stderr, go to ``console.log`` instead.
+
+    A failure inside the run does not raise: the summary says ``status: failed`` and why, and
+    every table recorded up to the failure is written. Ctrl-C writes what was recorded with
+    ``status: interrupted`` and re-raises.
+    """
+    run_dir.mkdir(parents=True, exist_ok=False)
+    if capture_console:
+        _redirect_console(run_dir / "console.log")
+    cfg = next(d for d in scenario.dispatchers if dispatcher_label(d) == label)
+    started_at = datetime.now(UTC)
+    wall_start = time.perf_counter()
+    (run_dir / "scenario.yaml").write_text(
+        yaml.safe_dump(scenario.resolved(), sort_keys=False), encoding="utf-8"
+    )
+    summary: dict[str, Any] = {
+        "dispatcher": label,
+        "kind": cfg.kind,
+        "scenario": scenario.name,
+        "seed": scenario.simulation.seed,
+    }
+    controller: Controller | None = None
+    status, reason = "completed", ""
+    command: list[str] = []
+    with _RunLog(run_dir / "run.log"):
+        try:
+            log.info("run %s of scenario %s in %s", label, scenario.name, run_dir)
+            inputs = prepare_inputs(scenario, network_file)
+            log.info(
+                "%d requests, %d taxis, %d regions, %d taxi-usable edges",
+                len(inputs.requests),
+                len(inputs.taxi_ids),
+                inputs.partition.n,
+                inputs.network.n_edges,
+            )
+            dispatcher = make_dispatcher(cfg, scenario.dispatch)
+            fleet_file = run_dir / "fleet.rou.xml"
+            fleet = scenario.fleet
+            write_fleet_routes(
+                fleet_file,
+                inputs.taxi_ids,
+                inputs.start_edges,
+                scenario.simulation.begin_s,
+                fleet.person_capacity,
+                fleet.pickup_duration_s,
+                fleet.dropoff_duration_s,
+            )
+            sim_cfg = scenario.simulation
+            command = sumo_command(
+                network_file,
+                [fleet_file],
+                sim_cfg.seed,
+                sim_cfg.begin_s,
+                sim_cfg.end_s,
+                sim_cfg.step_length_s,
+                run_dir,
+                [*dispatcher.sumo_options(), *sim_cfg.sumo_options],
+                gui=sim_cfg.gui,
+            )
+            with SumoAdapter(command, inputs.taxi_ids) as sim:
+                controller = Controller(scenario, inputs, dispatcher, sim)
+                controller.run(progress)
+        except KeyboardInterrupt:
+            status, reason = "interrupted", "interrupted by the user"
+            log.warning("run interrupted")
+        except RhcsumoError as exc:
+            status, reason = "failed", str(exc)
+            log.error("run failed: %s", exc)
+        except Exception as exc:
+            status, reason = "failed", f"{type(exc).__name__}: {exc}"
+            log.exception("run failed with an unexpected error")
+        finally:
+            summary.update(_finish(run_dir, controller, status, reason))
+            wall = time.perf_counter() - wall_start
+            summary.update(
+                {
+                    "wall_time_s": wall,
+                    "real_time_factor": scenario.simulation.duration_s / wall if wall else math.nan,
+                    "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                    "started_at": started_at.isoformat(timespec="seconds"),
+                    "finished_at": datetime.now(UTC).isoformat(timespec="seconds"),
+                }
+            )
+            write_json(
+                run_dir / "manifest.json",
+                build_manifest(scenario, network_file, command, started_at),
+            )
+            write_json(run_dir / "summary.json", summary)
+            log.info("run %s %s in %.1f s", label, status, wall)
+    if status == "interrupted":
+        raise KeyboardInterrupt
+    return summary
+
+
+def _redirect_console(path: Path) -> None:
+    """Point file descriptors 1 and 2 of this process at ``path`` (SUMO prints there directly)."""
+    import sys
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+
+
+def _finish(
+    run_dir: Path, controller: Controller | None, status: str, reason: str
+) -> dict[str, Any]:
+    """Write the tables recorded so far and compute the metrics that exist."""
+    out: dict[str, Any] = {"status": status}
+    if reason:
+        out["reason"] = reason
+    if controller is None:
+        return out
+    tables = controller.tables()
+    for name, frame in tables.items():
+        write_parquet(run_dir / f"{name}.parquet", frame)
+    try:
+        tripinfo = parse_tripinfo(run_dir / "tripinfo.xml")
+    except RhcsumoError as exc:
+        log.warning("%s", exc)
+        tripinfo = {"vehicles": {}, "rides": {}}
+    out.update(
+        summarize(
+            tables,
+            tripinfo,
+            len(controller.inputs.taxi_ids),
+            controller.sim.teleports,
+            controller.orders_refused,
+        )
+    )
+    return out

@@ -1,0 +1,36 @@
+"""Locate SUMO inside the ``eclipse-sumo`` wheel so that users never set SUMO_HOME by hand."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def ensure_sumo_home() -> Path:
+    """Set SUMO_HOME (and PROJ_DATA for netconvert) from the installed wheel; return SUMO_HOME.
+
+    An existing SUMO_HOME that points at a real folder is respected, so a user's own SUMO build
+    wins over the wheel.
+    """
+    current = os.environ.get("SUMO_HOME")
+    if current and (Path(current) / "bin").is_dir():
+        home = Path(current)
+    else:
+        import sumo  # the eclipse-sumo wheel
+
+        home = Path(sumo.SUMO_HOME)
+        os.environ["SUMO_HOME"] = str(home)
+    proj = home / "data" / "proj"
+    if proj.is_dir():
+        os.environ.setdefault("PROJ_DATA", str(proj))
+    return home
+
+
+def sumo_binary(name: str) -> str:
+    """Absolute path of a SUMO executable (``sumo``, ``sumo-gui``, ``netgenerate``, ...)."""
+    path = ensure_sumo_home() / "bin" / name
+    if not path.exists():
+        from rhcsumo.errors import SimulationError
+
+        raise SimulationError(f"SUMO executable {name!r} not found at {path}")
+    return str(path)
