@@ -82,9 +82,12 @@ def poisson_requests(
     dest_region = _destination_regions(rng, origin_region, n, destination, usable)
     dest_edge = np.empty_like(origin_edge)
     for i, j in enumerate(dest_region):
-        tries = region_edges[j][rng.integers(region_edges[j].size, size=_DESTINATION_TRIES)]
+        candidates = region_edges[j]
+        if candidates.size > 1:
+            candidates = candidates[candidates != origin_edge[i]]
+        tries = candidates[rng.integers(candidates.size, size=_DESTINATION_TRIES)]
         dist = np.linalg.norm(edge_mid_xy[tries] - edge_mid_xy[origin_edge[i]], axis=1)
-        far_enough = np.flatnonzero((dist >= min_trip_distance_m) & (tries != origin_edge[i]))
+        far_enough = np.flatnonzero(dist >= min_trip_distance_m)
         dest_edge[i] = tries[far_enough[0]] if far_enough.size else tries[np.argmax(dist)]
     order = np.lexsort((origin_region, times))
     times, origin_region, origin_edge = times[order], origin_region[order], origin_edge[order]
