@@ -20,7 +20,9 @@ import pandas as pd
 from tqdm import tqdm
 
 from rhcsumo.config import Scenario, dispatcher_label
+from rhcsumo.errors import RhcsumoError
 from rhcsumo.network import generate_grid
+from rhcsumo.plots import plot_comparison
 
 # Rows of the comparison table: (summary key, label, format).
 COMPARISON_ROWS: list[tuple[str, str, str]] = [
@@ -45,6 +47,14 @@ COMPARISON_ROWS: list[tuple[str, str, str]] = [
     ("wall_time_s", "wall time [s]", "{:.1f}"),
     ("real_time_factor", "real-time factor", "{:.0f}x"),
 ]
+
+
+class BatchInterrupted(RhcsumoError):
+    """Ctrl-C during a batch: each started run wrote its tables with status 'interrupted'."""
+
+    def __init__(self, folder: Path) -> None:
+        super().__init__(f"interrupted; each started run wrote what it had recorded, in {folder}")
+        self.folder = folder
 
 
 @dataclass(frozen=True)
@@ -122,31 +132,61 @@ def run_scenario(scenario: Scenario, jobs: int = 1, show_progress: bool = True) 
             )
             for i, label in enumerate(labels)
         }
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=context) as pool:
-            futures: dict[str, Future[dict[str, Any]]] = {
-                label: pool.submit(
-                    _child, resolved, label, str(network_file), str(folder / label), progress_queue
-                )
-                for label in labels
-            }
-            while not all(f.done() for f in futures.values()):
-                _drain(progress_queue, bars, timeout=0.2)
-            _drain(progress_queue, bars, timeout=0.0)
-            for label, future in futures.items():
-                try:
-                    summaries[label] = future.result()
-                except Exception as exc:  # the process itself died (not a failed run)
-                    summaries[label] = {
-                        "dispatcher": label,
-                        "status": "failed",
-                        "reason": f"run process died: {exc!r}",
-                    }
-        for bar in bars.values():
-            bar.close()
+        try:
+            _run_all(
+                context,
+                jobs,
+                labels,
+                resolved,
+                network_file,
+                folder,
+                progress_queue,
+                bars,
+                summaries,
+            )
+        except KeyboardInterrupt:
+            raise BatchInterrupted(folder) from None
+        finally:
+            for bar in bars.values():
+                bar.close()
+
     table = comparison_table(summaries)
     table.to_csv(folder / "comparison.csv")
     (folder / "comparison.md").write_text(comparison_markdown(summaries) + "\n", encoding="utf-8")
+    plot_comparison(folder, labels)
     return BatchResult(folder=folder, summaries=summaries)
+
+
+def _run_all(
+    context: Any,
+    jobs: int,
+    labels: list[str],
+    resolved: dict[str, Any],
+    network_file: Path,
+    folder: Path,
+    progress_queue: Any,
+    bars: dict[str, tqdm],
+    summaries: dict[str, dict[str, Any]],
+) -> None:
+    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=context) as pool:
+        futures: dict[str, Future[dict[str, Any]]] = {
+            label: pool.submit(
+                _child, resolved, label, str(network_file), str(folder / label), progress_queue
+            )
+            for label in labels
+        }
+        while not all(f.done() for f in futures.values()):
+            _drain(progress_queue, bars, timeout=0.2)
+        _drain(progress_queue, bars, timeout=0.0)
+        for label, future in futures.items():
+            try:
+                summaries[label] = future.result()
+            except Exception as exc:  # the process itself died (not a failed run)
+                summaries[label] = {
+                    "dispatcher": label,
+                    "status": "failed",
+                    "reason": f"run process died: {exc!r}",
+                }
 
 
 def _drain(progress_queue: Any, bars: dict[str, tqdm], timeout: float) -> None:

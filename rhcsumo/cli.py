@@ -87,15 +87,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {"run": _cmd_run, "validate": _cmd_validate}
+    from rhcsumo.batch import BatchInterrupted
+
     try:
         return handlers[args.command](args)
+    except BatchInterrupted as exc:
+        print(str(exc), file=sys.stderr)
+        return 130
     except RhcsumoError as exc:
         if args.debug:
             raise
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted; the runs that started wrote what they had recorded", file=sys.stderr)
+        print("interrupted", file=sys.stderr)
         return 130
 
 

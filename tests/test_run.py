@@ -74,6 +74,8 @@ def test_smoke_scenario_writes_every_metric_for_both_dispatchers(smoke_run: Path
         assert summary["idle_km"] > 0 and summary["occupied_km"] > 0
         assert summary["mean_speed_mps"] > 1
     assert (smoke_run / "comparison.md").is_file() and (smoke_run / "comparison.csv").is_file()
+    png = (smoke_run / "comparison.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 20_000
 
 
 def test_both_dispatchers_see_identical_demand(smoke_run: Path) -> None:
