@@ -190,7 +190,19 @@ class Controller:
         self.prev_state = np.full(n_taxis, TaxiState.NOT_INSERTED, dtype=np.int8)
         self.prev_odometer = np.zeros(n_taxis)
         self.tracker = RequestTracker(inputs.requests["request_id"])
-        self.requests_by_id = inputs.requests.set_index("request_id")
+        columns = [
+            "request_id",
+            "time_s",
+            "origin_edge",
+            "origin_pos_m",
+            "destination_edge",
+            "origin_x",
+            "origin_y",
+            "origin_region",
+        ]
+        # plain tuples: the loop reads requests thousands of times, pandas rows are slow
+        self.request_rows = list(inputs.requests[columns].itertuples(index=False, name=None))
+        self.request_by_id = {row[0]: row for row in self.request_rows}
         self.step_rows: list[dict[str, Any]] = []
         self.slot_starts: list[float] = []
         self.slot_vacant: list[np.ndarray] = []
@@ -201,8 +213,7 @@ class Controller:
     def run(self, progress: Callable[[float], None] | None = None) -> None:
         sim_cfg = self.scenario.simulation
         dispatch = self.scenario.dispatch
-        requests = self.inputs.requests
-        times = requests["time_s"].to_numpy()
+        times = self.inputs.requests["time_s"].to_numpy()
         pending = 0
         next_match = sim_cfg.begin_s + dispatch.matching_period_s
         next_slot = sim_cfg.begin_s
@@ -211,7 +222,7 @@ class Controller:
         while now < sim_cfg.end_s - _EPS:
             horizon = now + sim_cfg.step_length_s
             while pending < len(times) and times[pending] < horizon - _EPS:
-                self._add_request(requests.iloc[pending], max(float(times[pending]), now))
+                self._add_request(self.request_rows[pending], max(float(times[pending]), now))
                 pending += 1
             self.sim.step()
             now = self.sim.time_s
@@ -219,12 +230,16 @@ class Controller:
             accumulate_state_distance(
                 self.distance_m, self.prev_state, self.prev_odometer, fleet.odometer_m
             )
+            matching = now >= next_match - _EPS
+            # Pickups and drop-offs change a taxi's state in the same step, so polling the
+            # reservations only then (and before matching) loses no event time.
+            if matching or not np.array_equal(fleet.state, self.prev_state):
+                self.tracker.update(now, self.sim.reservations(0))
             self.prev_state, self.prev_odometer = fleet.state, fleet.odometer_m
-            self.tracker.update(now, self.sim.reservations(0))
             if now >= next_slot - _EPS and next_slot < sim_cfg.end_s - _EPS:
                 self._record_slot(fleet)
                 next_slot += dispatch.period_s
-            if now >= next_match - _EPS:
+            if matching:
                 self._match(now, fleet)
                 next_match += dispatch.matching_period_s
             if progress is not None and now >= next_progress - _EPS:
@@ -233,13 +248,10 @@ class Controller:
         if progress is not None:
             progress(now - sim_cfg.begin_s)
 
-    def _add_request(self, row: pd.Series, depart_s: float) -> None:
+    def _add_request(self, row: tuple[Any, ...], depart_s: float) -> None:
+        request_id, _, origin_edge, origin_pos_m, destination_edge, *_ = row
         self.sim.add_request(
-            row["request_id"],
-            row["origin_edge"],
-            float(row["origin_pos_m"]),
-            row["destination_edge"],
-            depart_s,
+            request_id, origin_edge, float(origin_pos_m), destination_edge, depart_s
         )
 
     def _record_slot(self, fleet: FleetSnapshot) -> None:
@@ -256,20 +268,14 @@ class Controller:
         max_wait = self.scenario.demand.max_wait_s
         open_requests: list[OpenRequest] = []
         for res in self.sim.reservations(UNASSIGNED):
-            row = self.requests_by_id.loc[res.person]
-            if now - row["time_s"] > max_wait:
+            _, time_s, _, _, _, x, y, region = self.request_by_id[res.person]
+            if now - time_s > max_wait:
                 if self.sim.remove_person(res.person):
                     self.tracker.abandon(res.person, now)
                     self.abandoned += 1
                 continue
             open_requests.append(
-                OpenRequest(
-                    res.id,
-                    res.person,
-                    float(row["time_s"]),
-                    (float(row["origin_x"]), float(row["origin_y"])),
-                    int(row["origin_region"]),
-                )
+                OpenRequest(res.id, res.person, float(time_s), (float(x), float(y)), int(region))
             )
         open_requests.sort(key=lambda r: (r.time_s, r.request_id))
         orders = self.dispatcher.decide(now, fleet, open_requests)

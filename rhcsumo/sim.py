@@ -52,7 +52,7 @@ class Reservation:
     person: str
     from_edge: str
     to_edge: str
-    state: ReservationState
+    state: int  # ReservationState flags, kept a plain int: this is polled every step
     reservation_time_s: float
 
 
@@ -280,7 +280,7 @@ class SumoAdapter:
                     person=str(res.persons[0]),
                     from_edge=str(res.fromEdge),
                     to_edge=str(res.toEdge),
-                    state=ReservationState(res.state),
+                    state=int(res.state),
                     reservation_time_s=float(res.reservationTime),
                 )
             )

@@ -17,6 +17,9 @@ import pandas as pd
 from rhcsumo.sim import Reservation
 from rhcsumo.states import ReservationState
 
+_ASSIGNED_OR_PICKED_UP = int(ReservationState.ASSIGNED | ReservationState.PICKED_UP)
+_PICKED_UP = int(ReservationState.PICKED_UP)
+
 
 @dataclass
 class RequestLife:
@@ -44,11 +47,9 @@ class RequestTracker:
             if math.isnan(life.seen_s):
                 life.seen_s = now_s
                 life.reservation_id = res.id
-            if res.state & (ReservationState.ASSIGNED | ReservationState.PICKED_UP) and math.isnan(
-                life.assigned_s
-            ):
+            if res.state & _ASSIGNED_OR_PICKED_UP and math.isnan(life.assigned_s):
                 life.assigned_s = now_s
-            if res.state & ReservationState.PICKED_UP and math.isnan(life.pickup_s):
+            if res.state & _PICKED_UP and math.isnan(life.pickup_s):
                 life.pickup_s = now_s
         for person in self._active - present:
             life = self.lives[person]

@@ -111,7 +111,7 @@ def test_fleet_placement() -> None:
     assert sum(e in edges[2] for e in per_region) == 3
 
 
-def _res(person: str, state: ReservationState) -> Reservation:
+def _res(person: str, state: int) -> Reservation:
     return Reservation(
         id=person[1:],
         person=person,

@@ -10,6 +10,7 @@ import pytest
 
 from rhcsumo.batch import new_invocation_folder
 from rhcsumo.runner import WALL_CLOCK_KEYS
+from rhcsumo.sim import parse_tripinfo
 
 from .conftest import MINIMAL, SMOKE, run_cli, write_scenario
 
@@ -105,6 +106,10 @@ def test_run_invariants(smoke_run: Path) -> None:
         # distances add up, and the occupied part matches SUMO's taxi device statistics
         assert taxis["idle_km"].sum() == pytest.approx(summary["idle_km"])
         assert summary["occupied_km"] == pytest.approx(summary["occupied_km_sumo"], rel=1e-3)
+        # waits agree with SUMO's own: SUMO also counts the boarding time (pickup_duration_s 10 s)
+        rides = parse_tripinfo(run / "tripinfo.xml")["rides"]
+        sumo_wait = served["request_id"].map({k: v["waiting_time_s"] for k, v in rides.items()})
+        assert (sumo_wait - served["wait_s"]).median() == pytest.approx(9.0, abs=1.5)
         # the steps table is monotone in its running totals
         steps = pd.read_parquet(run / "steps.parquet")
         assert steps["served_total"].is_monotonic_increasing
