@@ -208,3 +208,25 @@ def test_invocation_folders_are_never_reused(tmp_path: Path) -> None:
     second = new_invocation_folder(tmp_path, "s", now)
     assert first.name == "20260102T030405Z" and second.name == "20260102T030405Z-2"
     assert (first / "keep.txt").read_text() == "x"
+
+
+def test_a_scenario_without_requests_runs_and_reports_undefined_metrics_as_null(
+    tmp_path: Path,
+) -> None:
+    path = write_scenario(tmp_path, MINIMAL)
+    done = run_cli(
+        "run",
+        str(path),
+        "--no-progress",
+        "--set",
+        f"output.folder={tmp_path}",
+        "--set",
+        "demand.rate_per_region_per_hour=0",
+        "--set",
+        "simulation.end_s=120",
+    )
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((_folder_from(done.stdout) / "none" / "summary.json").read_text())
+    assert summary["requests_total"] == 0
+    assert summary["wait_mean_s"] is None and summary["mismatch_mean"] is None
+    assert summary["idle_km"] >= 0
