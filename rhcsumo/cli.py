@@ -12,6 +12,18 @@ from collections.abc import Sequence
 from rhcsumo.errors import RhcsumoError
 
 
+def _scenario_arguments(command: argparse.ArgumentParser) -> None:
+    command.add_argument("scenario", help="scenario YAML file")
+    command.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario value, e.g. --set dispatch.period_s=300 (repeatable)",
+    )
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rhcsumo",
@@ -21,15 +33,7 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = commands.add_parser("run", help="run every dispatcher of a scenario and compare them")
-    run.add_argument("scenario", help="scenario YAML file")
-    run.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario value, e.g. --set dispatch.period_s=300 (repeatable)",
-    )
+    _scenario_arguments(run)
     run.add_argument(
         "--jobs",
         "-j",
@@ -40,15 +44,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="do not show progress bars")
 
     validate = commands.add_parser("validate", help="check a scenario without starting SUMO")
-    validate.add_argument("scenario", help="scenario YAML file")
-    validate.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario value (repeatable)",
-    )
+    _scenario_arguments(validate)
     return parser
 
 

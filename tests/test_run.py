@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 from pathlib import Path
 
 import pandas as pd
@@ -44,6 +45,13 @@ RUN_FILES = [
     "summary.json",
     "run.log",
 ]
+
+
+def run_minimal(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess[str]:
+    """Run the minimal scenario into ``tmp_path`` with the given ``--set`` overrides."""
+    path = write_scenario(tmp_path, MINIMAL)
+    sets = [arg for value in (f"output.folder={tmp_path}", *overrides) for arg in ("--set", value)]
+    return run_cli("run", str(path), "--no-progress", *sets)
 
 
 def _folder_from(stdout: str) -> Path:
@@ -166,16 +174,7 @@ def test_validate_command(tmp_path: Path) -> None:
 
 
 def test_a_run_whose_sumo_fails_is_reported_not_raised(tmp_path: Path) -> None:
-    path = write_scenario(tmp_path, MINIMAL)
-    done = run_cli(
-        "run",
-        str(path),
-        "--no-progress",
-        "--set",
-        f"output.folder={tmp_path}",
-        "--set",
-        "simulation.sumo_options=['--no-such-option']",
-    )
+    done = run_minimal(tmp_path, "simulation.sumo_options=['--no-such-option']")
     assert done.returncode == 1
     folder = _folder_from(done.stdout)
     summary = json.loads((folder / "none" / "summary.json").read_text())
@@ -213,18 +212,7 @@ def test_invocation_folders_are_never_reused(tmp_path: Path) -> None:
 def test_a_scenario_without_requests_runs_and_reports_undefined_metrics_as_null(
     tmp_path: Path,
 ) -> None:
-    path = write_scenario(tmp_path, MINIMAL)
-    done = run_cli(
-        "run",
-        str(path),
-        "--no-progress",
-        "--set",
-        f"output.folder={tmp_path}",
-        "--set",
-        "demand.rate_per_region_per_hour=0",
-        "--set",
-        "simulation.end_s=120",
-    )
+    done = run_minimal(tmp_path, "demand.rate_per_region_per_hour=0", "simulation.end_s=120")
     assert done.returncode == 0, done.stderr
     summary = json.loads((_folder_from(done.stdout) / "none" / "summary.json").read_text())
     assert summary["requests_total"] == 0
