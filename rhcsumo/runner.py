@@ -303,7 +303,6 @@ class Controller:
     ) -> None:
         state = fleet.state
         km = state_distance_km(self.distance_m)
-        lives = self.tracker.lives.values()
         moving = state >= 0
         self.step_rows.append(
             {
@@ -315,8 +314,8 @@ class Controller:
                 "open_requests": n_open,
                 "assigned_now": n_assigned,
                 "repositioned_now": n_repositioned,
-                "served_total": sum(not math.isnan(x.pickup_s) for x in lives),
-                "delivered_total": sum(not math.isnan(x.dropoff_s) for x in lives),
+                "served_total": self.tracker.picked_up,
+                "delivered_total": self.tracker.delivered,
                 "abandoned_total": self.abandoned,
                 "idle_km_total": km["idle_km"],
                 "occupied_km_total": km["occupied_km"],

@@ -35,6 +35,8 @@ class RequestTracker:
     def __init__(self, request_ids: Iterable[str]) -> None:
         self.lives: dict[str, RequestLife] = {rid: RequestLife() for rid in request_ids}
         self._active: set[str] = set()
+        self.picked_up = 0  # running counts, so that per-period records need no scan
+        self.delivered = 0
 
     def update(self, now_s: float, reservations: list[Reservation]) -> None:
         """Fold one poll of all open reservations into the life cycles."""
@@ -51,10 +53,12 @@ class RequestTracker:
                 life.assigned_s = now_s
             if res.state & _PICKED_UP and math.isnan(life.pickup_s):
                 life.pickup_s = now_s
+                self.picked_up += 1
         for person in self._active - present:
             life = self.lives[person]
             if not math.isnan(life.pickup_s) and math.isnan(life.dropoff_s):
                 life.dropoff_s = now_s
+                self.delivered += 1
         self._active = present
 
     def abandon(self, person: str, now_s: float) -> None:

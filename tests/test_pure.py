@@ -135,6 +135,7 @@ def test_request_tracker_life_cycle() -> None:
     requests = pd.DataFrame({"request_id": ["r1", "r2", "r3"], "time_s": [5.0, 8.0, 9.0]})
     table = tracker.table(requests)
     assert table["outcome"].tolist() == ["delivered", "abandoned", "open"]
+    assert (tracker.picked_up, tracker.delivered) == (1, 1)
     assert table.loc[0, ["assigned_s", "pickup_s", "dropoff_s"]].tolist() == [20, 30, 50]
     assert table.loc[0, "wait_s"] == 25
     assert math.isnan(table.loc[1, "wait_s"])
