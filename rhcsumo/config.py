@@ -12,6 +12,7 @@ Paths inside a scenario are relative to the scenario file. Command-line override
 from __future__ import annotations
 
 import re
+import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -260,7 +261,7 @@ def _loc_str(loc: tuple[Any, ...]) -> str:
     for item in loc:
         if isinstance(item, int):
             parts.append(f"[{item}]")
-        elif item in ("none", "sumo-greedy") or str(item).startswith("function-"):
+        elif item in _TAGGED or str(item).startswith("function-"):
             continue  # discriminated-union tags and validator names, not user keys
         else:
             parts.append(("." if parts else "") + str(item))
@@ -284,30 +285,19 @@ def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | N
     return list(model_cls.model_fields) if model_cls is not None else None
 
 
+def _unwrap(annotation: Any) -> type[BaseModel] | None:
+    """The one model class inside an annotation (through Optional, list, Annotated), or None."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    found = {m for arg in typing.get_args(annotation) if (m := _unwrap(arg)) is not None}
+    return found.pop() if len(found) == 1 else None
+
+
+# Dispatcher kind -> its model, read off the DispatcherConfig union (one place to add a kind).
 _TAGGED: dict[str, type[BaseModel]] = {
-    "none": NoneDispatcherConfig,
-    "sumo-greedy": SumoGreedyDispatcherConfig,
+    typing.get_args(cls.model_fields["kind"].annotation)[0]: cls
+    for cls in typing.get_args(typing.get_args(DispatcherConfig)[0])
 }
-
-
-def _unwrap(annotation: Any) -> Any:
-    """Peel Optional / list / Annotated down to a model class when there is exactly one."""
-    import typing
-
-    seen = 0
-    while seen < 10:
-        seen += 1
-        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            return annotation
-        args = [a for a in typing.get_args(annotation) if a is not type(None)]
-        models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
-        if len(models) == 1:
-            return models[0]
-        if len(args) >= 1 and typing.get_origin(annotation) in (list, typing.Annotated):
-            annotation = args[0]
-            continue
-        return annotation if args == [] else None
-    return None
 
 
 _MESSAGE_REWRITES = [

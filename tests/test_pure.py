@@ -106,9 +106,11 @@ def test_fleet_placement() -> None:
     uniform = initial_taxi_edges(np.random.default_rng(0), edges, 20, "uniform")
     assert uniform.shape == (20,)
     per_region = initial_taxi_edges(np.random.default_rng(0), edges, 5, "per-region", [0, 2, 3, 0])
-    assert sorted(per_region.tolist()) == sorted(per_region.tolist())
-    assert all(e in edges[1] or e in edges[2] for e in per_region)
-    assert sum(e in edges[2] for e in per_region) == 3
+    counts = [sum(e in edges[j] for e in per_region) for j in range(4)]
+    assert counts == [0, 2, 3, 0]
+    with pytest.raises(NetworkError, match="region 1, which has no edge"):
+        edges[1] = np.array([], dtype=np.int64)
+        initial_taxi_edges(np.random.default_rng(0), edges, 5, "per-region", [0, 2, 3, 0])
 
 
 def _res(person: str, state: int) -> Reservation:
