@@ -1,4 +1,4 @@
-"""Command line: ``python -m rhcsumo run|validate ...``.
+"""Command line: ``python -m rhcsumo run|validate|solve ...``.
 
 User errors print one line and exit with status 2; ``--debug`` shows the traceback instead.
 """
@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from rhcsumo.errors import RhcsumoError
 
@@ -45,6 +46,22 @@ def _parser() -> argparse.ArgumentParser:
 
     validate = commands.add_parser("validate", help="check a scenario without starting SUMO")
     _scenario_arguments(validate)
+
+    solve = commands.add_parser(
+        "solve", help="solve one dispatch LP instance (.npz, see README) and write the result"
+    )
+    solve.add_argument(
+        "instance", help="instance file with P0, W, r, C, alpha, beta [R1 R2 Rtilde]"
+    )
+    solve.add_argument("--out", required=True, help="result file (.npz) to write")
+    solve.add_argument("--solver", choices=("clarabel", "highs"), default="clarabel")
+    solve.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="stop the solver after this",
+    )
     return parser
 
 
@@ -80,9 +97,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if result.all_completed else 1
 
 
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from rhcsumo.rhc import DispatchLP, load_instance, save_solution
+
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise RhcsumoError(f"--time-limit must be > 0 (got {args.time_limit:g})")
+    out_dir = Path(args.out).resolve().parent
+    if not out_dir.is_dir():
+        raise RhcsumoError(f"--out {args.out}: folder {out_dir} does not exist")
+    instance = load_instance(args.instance)
+    lp = DispatchLP(instance.N, instance.n, instance.T, solver=args.solver)
+    solution = lp.solve(instance, label=args.instance, time_limit_s=args.time_limit)
+    save_solution(args.out, solution)
+    t = solution.telemetry
+    print(
+        f"{args.instance}: {t.status} ({instance.sizes}); objective {solution.objective:.8g} "
+        f"(J_E {solution.J_E:.6g}, J_D {solution.J_D:.6g}); "
+        f"rounded {solution.objective_rounded:.8g}, epsilon {solution.alpha_violation:.3g}; "
+        f"{t.solver} {t.iterations} iterations, "
+        f"compile {t.compile_time_s:.2f} s, solve {t.solve_time_s:.2f} s -> {args.out}"
+    )
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    handlers = {"run": _cmd_run, "validate": _cmd_validate}
+    handlers = {"run": _cmd_run, "validate": _cmd_validate, "solve": _cmd_solve}
     from rhcsumo.batch import BatchInterrupted
 
     try:

@@ -20,3 +20,22 @@ class NetworkError(RhcsumoError):
 
 class SimulationError(RhcsumoError):
     """SUMO failed while a run was in progress."""
+
+
+class InstanceError(RhcsumoError):
+    """An optimizer instance (arrays or an instance file) is malformed."""
+
+
+class SolveError(RhcsumoError):
+    """The dispatch LP could not be solved; the message names the step, the sizes and the cause.
+
+    The controller catches this to fall back (for example, to keep the previous orders).
+    """
+
+
+class InfeasibleError(SolveError):
+    """The dispatch LP has no feasible point (usually alpha too small to reach any station)."""
+
+
+class SolverLimitError(SolveError):
+    """The solver stopped at a limit (time or iterations) before reaching an optimum."""
