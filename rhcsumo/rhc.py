@@ -35,16 +35,20 @@ How the LP is laid out for speed (measured in benchmarks/rhc_solve.py):
   kept in the rotated coordinates s = x + y and q = x - y, one auxiliary variable each per taxi
   and step, and every distance constraint is four rows of three entries.
 - X <= 1 is implied by X >= 0 and X 1 = 1 and is left out. C^{k-1} W_i is precomputed per taxi.
-- Per-taxi parameters are split into row chunks: cvxpy's compile time grows with the square of
-  the size of a parameter that multiplies a variable (8.6 s for one (500, 16) block against
-  0.9 s in chunks of 100 rows).
-- Column sums 1'X^k go through partial sums per chunk, which keeps the KKT system sparse.
+- Per-taxi parameters are split into blocks of rows: cvxpy's compile time grows with the square
+  of the size of a parameter that multiplies a variable (8.6 s for one (500, 16) block against
+  0.9 s in blocks of 100 rows; at n = 36, 4.7 s in blocks of 100 rows against 1.0 s in 25).
+- Column sums 1'X^k go through partial sums per chunk into one share variable per region,
+  so no constraint row holds all N taxis twice; this alone took a re-solve at N=500, n=16, T=4
+  from 3.6 s to 1.8 s (Clarabel's ordering makes heavy fill from the long rows).
 - Coordinates are centred and scaled to about unit size (the objective is unchanged: d / L with
-  beta L), which halves Clarabel's iterations on city-sized coordinates in metres.
+  beta L), which halved Clarabel's iterations (86 to 45) on coordinates in metres.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 import warnings
 from collections import OrderedDict
@@ -57,7 +61,10 @@ import numpy as np
 from rhcsumo.errors import InfeasibleError, InstanceError, SolveError, SolverLimitError
 
 SOLVERS = ("clarabel", "highs")
-CHUNK_ROWS = 100
+# Per-taxi parameters are cut into blocks of about this many entries (compile time).
+PARAM_BLOCK_ENTRIES = 1600
+# Column sums go through partial sums over groups of this many taxis (solve time).
+SUM_GROUP_ROWS = 100
 # Rows of C must sum to 1 within this tolerance.
 STOCHASTIC_TOL = 1e-6
 # Padded rows get this (scaled) alpha: large enough to leave them an interior, and their d is 0
@@ -343,8 +350,8 @@ class Solution:
     telemetry: Telemetry = field(repr=False)
 
 
-def _chunks(rows: int) -> list[slice]:
-    return [slice(a, min(a + CHUNK_ROWS, rows)) for a in range(0, rows, CHUNK_ROWS)]
+def _chunks(rows: int, size: int) -> list[slice]:
+    return [slice(a, min(a + size, rows)) for a in range(0, rows, size)]
 
 
 class DispatchLP:
@@ -358,12 +365,15 @@ class DispatchLP:
         if solver not in SOLVERS:
             raise SolveError(f"unknown solver {solver!r}; choose one of: {', '.join(SOLVERS)}")
         self.capacity, self.n, self.T, self.solver = capacity, n, T, solver
-        self.chunks = _chunks(capacity)
+        if solver == "highs":
+            _swallow_highs_banner()
+        self.chunks = _chunks(capacity, max(8, PARAM_BLOCK_ENTRIES // n))
+        self.groups = _chunks(capacity, SUM_GROUP_ROWS)
         self._solved_once = False
         self._build()
 
     def _build(self) -> None:
-        cap, n, steps, chunks = self.capacity, self.n, self.T, self.chunks
+        cap, n, steps, chunks, groups = self.capacity, self.n, self.T, self.chunks, self.groups
 
         def chunk_params(nonneg: bool = False) -> list[cp.Parameter]:
             return [cp.Parameter((c.stop - c.start, n), nonneg=nonneg) for c in chunks]
@@ -373,7 +383,7 @@ class DispatchLP:
         self.S, self.Q = chunk_params(), chunk_params()
         self.CS = [chunk_params() for _ in range(steps - 1)]
         self.CQ = [chunk_params() for _ in range(steps - 1)]
-        self.weight = [cp.Parameter(c.stop - c.start, nonneg=True) for c in chunks]
+        self.weight = [cp.Parameter(c.stop - c.start, nonneg=True) for c in groups]
         self.p0s, self.p0q = cp.Parameter(cap), cp.Parameter(cap)
         self.lo, self.hi = cp.Parameter((steps, n)), cp.Parameter((steps, n))
         self.alpha = cp.Parameter((steps, cap), nonneg=True)
@@ -407,10 +417,10 @@ class DispatchLP:
             dk = self.d[k]
             cons += [from_s - s <= dk, s - from_s <= dk, from_q - q <= dk, q - from_q <= dk]
             cons.append(dk <= self.alpha[k])
-            partial = cp.Variable((len(chunks), n))
+            partial = cp.Variable((len(groups), n))
             cons += [
                 partial[g] == w @ x[c]
-                for g, (w, c) in enumerate(zip(self.weight, chunks, strict=True))
+                for g, (w, c) in enumerate(zip(self.weight, groups, strict=True))
             ]
             share = cp.Variable(n)
             cons += [
@@ -441,7 +451,9 @@ class DispatchLP:
         s, q = padded(w[..., 0] + w[..., 1]), padded(w[..., 0] - w[..., 1])
         weight = padded(np.full(big_n, 1.0 / big_n))
         for g, c in enumerate(self.chunks):
-            self.S[g].value, self.Q[g].value, self.weight[g].value = s[c], q[c], weight[c]
+            self.S[g].value, self.Q[g].value = s[c], q[c]
+        for g, c in enumerate(self.groups):
+            self.weight[g].value = weight[c]
         for k in range(self.T - 1):
             cs, cq = s @ instance.C[k].T, q @ instance.C[k].T
             for g, c in enumerate(self.chunks):
@@ -558,6 +570,29 @@ class DispatchLP:
         if time_limit_s is not None:
             options["time_limit"] = float(time_limit_s)
         return {"solver": cp.HIGHS, "highs_options": options}
+
+
+_highs_banner_done = False
+
+
+def _swallow_highs_banner() -> None:
+    """HiGHS prints a copyright banner to the C-level stdout when the process creates its first
+    solver object, whatever the log options; create that first object with stdout closed."""
+    global _highs_banner_done
+    if _highs_banner_done:
+        return
+    import highspy
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _highs_banner_done = True
 
 
 def _where(label: str) -> str:
