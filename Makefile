@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SCENARIO ?= scenarios/grid-smoke.yaml
 
-.PHONY: run test lint bench clean-venv
+.PHONY: run test lint bench bench-rhc clean-venv
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,6 +23,11 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_smoke.py
+
+# The dispatch LP by size and solver (about half an hour), then padding against exact sizes.
+bench-rhc: $(STAMP)
+	$(BIN)/python benchmarks/rhc_solve.py
+	$(BIN)/python benchmarks/rhc_solve.py --sizes-study --n 16 --T 4 --solvers clarabel
 
 clean-venv:
 	rm -rf $(VENV)

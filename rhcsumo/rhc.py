@@ -332,7 +332,7 @@ class Telemetry:
     compile_time_s: float  # cvxpy's compilation in this call (large on a shape's first solve)
     solve_time_s: float  # the solver's own time
     total_time_s: float  # wall time of the whole call, parameters included
-    iterations: int
+    iterations: int  # as the solver counts them (HiGHS: interior point plus crossover)
     capacity: int  # rows of the compiled problem (>= N; the rest are padding)
     first_solve: bool  # this call compiled the problem
 
@@ -358,7 +358,8 @@ class DispatchLP:
     """Problem (opt2)/(robust_mpc_conv) compiled once for ``capacity`` taxis, n regions, T steps.
 
     Instances with N <= capacity vacant taxis are solved by setting parameter values; rows N..
-    capacity-1 are padding: no position, no weight in the column sums, d forced to 0 at optimum.
+    capacity-1 are padding: no position, no weight in the column sums, and a d that is free in
+    [0, 1], hence 0 at the optimum when beta > 0 (with beta = 0 it costs nothing either way).
     """
 
     def __init__(self, capacity: int, n: int, T: int, solver: str = "clarabel") -> None:

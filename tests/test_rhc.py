@@ -377,3 +377,30 @@ def test_instance_file_round_trip(tmp_path):
         load_instance(tmp_path / "junk.npz")
     with pytest.raises(InstanceError, match="no such instance file"):
         load_instance(tmp_path / "missing.npz")
+
+
+def test_failed_fast_solve_is_retried_with_safe_settings(monkeypatch):
+    import cvxpy as cp
+
+    instance = random_instance(np.random.default_rng(12), 15, 4, 2)
+    expected = solve(instance).objective
+    lp = DispatchLP(15, 4, 2)
+    calls: list[bool] = []
+    real = DispatchLP._solve_quietly
+
+    def flaky(self, time_limit_s, fast):
+        calls.append(fast)
+        if fast:
+            raise cp.error.SolverError("numerical trouble")
+        real(self, time_limit_s, fast)
+
+    monkeypatch.setattr(DispatchLP, "_solve_quietly", flaky)
+    assert lp.solve(instance).objective == pytest.approx(expected, rel=1e-7)
+    assert calls == [True, False]
+
+    def broken(self, time_limit_s, fast):
+        raise cp.error.SolverError("numerical trouble")
+
+    monkeypatch.setattr(DispatchLP, "_solve_quietly", broken)
+    with pytest.raises(SolveError, match=r"clarabel solver failed .*numerical trouble"):
+        lp.solve(instance, label="t=0 s")
