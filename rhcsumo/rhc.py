@@ -628,9 +628,10 @@ class Optimizer:
     number of rows. An instance goes to the smallest cached problem with capacity in
     [N, 1.25 N]; if there is none, a problem is compiled for ``capacity_for(N)`` (at most 10 %
     above N) and cached, the least recently used being dropped beyond ``max_cached``.
-    Measured at n=16, T=4: compiling costs 0.66 s for N=500 against a 1.3 s solve, and a padded
-    row costs about as much solve time as a real one, so compiling exactly N every step would add
-    50 % while padding adds at most 25 % and usually less. A compiled problem holds about 70 MB
+    Measured at n=16, T=4: compiling costs 0.5 s for N=500 against a 1.1 s re-solve, and a
+    padded row costs about as much solve time as a real one. Over 20 steps with N drifting
+    between 367 and 487, padding took 26.0 s (2 compiles) and compiling for the exact N at every
+    step 35.0 s (``benchmarks/rhc_solve.py --sizes-study``). A compiled problem holds about 70 MB
     at N=500, n=16, T=4 (it grows with N n T).
     """
 
