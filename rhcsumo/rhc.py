@@ -244,7 +244,7 @@ def load_instance(path: str | Path) -> Instance:
     except (OSError, ValueError) as exc:
         raise InstanceError(f"{path}: not a readable .npz instance ({exc})") from None
     required = list(INSTANCE_ARRAYS)
-    if arrays.get("r", np.zeros((2, 1))).shape[0] == 1:
+    if "r" in arrays and len(arrays["r"]) == 1:  # one step: no mobility matrix needed
         required.remove("C")
     missing = [name for name in required if name not in arrays]
     if missing:
@@ -350,6 +350,11 @@ class Solution:
     telemetry: Telemetry = field(repr=False)
 
 
+def _check_solver(solver: str) -> None:
+    if solver not in SOLVERS:
+        raise SolveError(f"unknown solver {solver!r}; choose one of: {', '.join(SOLVERS)}")
+
+
 def _chunks(rows: int, size: int) -> list[slice]:
     return [slice(a, min(a + size, rows)) for a in range(0, rows, size)]
 
@@ -363,8 +368,7 @@ class DispatchLP:
     """
 
     def __init__(self, capacity: int, n: int, T: int, solver: str = "clarabel") -> None:
-        if solver not in SOLVERS:
-            raise SolveError(f"unknown solver {solver!r}; choose one of: {', '.join(SOLVERS)}")
+        _check_solver(solver)
         self.capacity, self.n, self.T, self.solver = capacity, n, T, solver
         if solver == "highs":
             _swallow_highs_banner()
@@ -483,7 +487,8 @@ class DispatchLP:
         first = not self._solved_once
         try:
             self._solve_quietly(time_limit_s, fast=True)
-            retry = self.problem.status not in (cp.OPTIMAL, cp.USER_LIMIT)
+            # A proven optimum, a proof of infeasibility and a time limit are final.
+            retry = self.problem.status not in (cp.OPTIMAL, cp.INFEASIBLE, cp.USER_LIMIT)
         except cp.error.SolverError:
             retry = True
         if retry:
@@ -638,8 +643,7 @@ class Optimizer:
     MAX_PADDING = 1.25
 
     def __init__(self, solver: str = "clarabel", max_cached: int = 4) -> None:
-        if solver not in SOLVERS:
-            raise SolveError(f"unknown solver {solver!r}; choose one of: {', '.join(SOLVERS)}")
+        _check_solver(solver)
         self.solver = solver
         self.max_cached = max_cached
         self._cache: OrderedDict[tuple[int, int, int], DispatchLP] = OrderedDict()

@@ -262,10 +262,19 @@ def test_rounding_takes_the_largest_entry():
     assert np.array_equal(rounded, [[0, 1, 0], [1, 0, 0], [0, 0, 1]])
 
 
-def test_infeasible_names_step_sizes_and_cause():
+def test_infeasible_names_step_sizes_and_cause(monkeypatch):
     instance = random_instance(np.random.default_rng(0), 20, 4, 2, alpha_m=50.0)
+    calls: list[bool] = []
+    real = DispatchLP._solve_quietly
+
+    def counted(self, time_limit_s, fast):
+        calls.append(fast)
+        real(self, time_limit_s, fast)
+
+    monkeypatch.setattr(DispatchLP, "_solve_quietly", counted)
     with pytest.raises(InfeasibleError) as err:
         DispatchLP(20, 4, 2).solve(instance, label="t=3600 s")
+    assert calls == [True]  # a proof of infeasibility is not solved again
     message = str(err.value)
     assert message.startswith("t=3600 s: ")
     assert "N=20 vacant taxis, n=4 regions, T=2 steps" in message
