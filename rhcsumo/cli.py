@@ -1,4 +1,4 @@
-"""Command line: ``python -m rhcsumo run|validate|solve ...``.
+"""Command line: ``python -m rhcsumo run|validate|learn-demand|solve ...``.
 
 User errors print one line and exit with status 2; ``--debug`` shows the traceback instead.
 """
@@ -46,6 +46,13 @@ def _parser() -> argparse.ArgumentParser:
 
     validate = commands.add_parser("validate", help="check a scenario without starting SUMO")
     _scenario_arguments(validate)
+
+    learn = commands.add_parser(
+        "learn-demand",
+        help="learn the demand and mobility model from historical traces (history section)",
+    )
+    _scenario_arguments(learn)
+    learn.add_argument("--no-progress", action="store_true", help="do not show progress bars")
 
     solve = commands.add_parser(
         "solve", help="solve one dispatch LP instance (.npz, see README) and write the result"
@@ -97,6 +104,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if result.all_completed else 1
 
 
+def _cmd_learn_demand(args: argparse.Namespace) -> int:
+    from rhcsumo.config import load_history_scenario
+    from rhcsumo.learn_demand import learn_demand, summary_lines, write_outputs
+
+    scenario = load_history_scenario(args.scenario, args.overrides)
+    result = learn_demand(scenario, progress=not args.no_progress)
+    paths = write_outputs(scenario, result)
+    for line in summary_lines(result.summary):
+        print(line)
+    print(f"model: {paths['model']} ({paths['model'].stat().st_size / 1024:.0f} KiB)")
+    print(f"tables and plots: {scenario.history_folder}")
+    return 0
+
+
 def _cmd_solve(args: argparse.Namespace) -> int:
     from rhcsumo.rhc import DispatchLP, load_instance, save_solution
 
@@ -122,7 +143,12 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    handlers = {"run": _cmd_run, "validate": _cmd_validate, "solve": _cmd_solve}
+    handlers = {
+        "run": _cmd_run,
+        "validate": _cmd_validate,
+        "learn-demand": _cmd_learn_demand,
+        "solve": _cmd_solve,
+    }
     from rhcsumo.batch import BatchInterrupted
 
     try:

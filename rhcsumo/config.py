@@ -22,6 +22,7 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     ValidationInfo,
     model_validator,
@@ -101,12 +102,64 @@ class NetworkConfig(_Strict):
         return self
 
 
+# (lon_min, lat_min, lon_max, lat_max) of San Francisco: the box that holds the city's pickups.
+SF_CITY_BOX = (-122.52, 37.70, -122.35, 37.82)
+# The project folder, for defaults that the issue tracker and the data README give relative to it.
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _check_lonlat_box(box: list[float], key: str) -> None:
+    lon_min, lat_min, lon_max, lat_max = box
+    if not (-180 <= lon_min < lon_max <= 180 and -90 <= lat_min < lat_max <= 90):
+        raise ValueError(
+            f"{key} must be [lon_min, lat_min, lon_max, lat_max] with min < max in degrees "
+            f"(got {box})"
+        )
+
+
 class RegionsConfig(_Strict):
-    """The paper's equal-area partition: ``grid: [rows, cols]`` over the network's bounding box."""
+    """How the city is split into regions.
+
+    - ``grid: [rows, cols]`` (default [4, 4]): the paper's equal-area partition. In a SUMO run it
+      covers the network's bounding box; for historical traces it covers ``bbox``.
+    - ``geojson: FILE``: one region per polygon feature (longitude, latitude), traces only.
+    - ``kmeans: k``: k regions around the k-means centres of the pickups in ``bbox``, traces only.
+
+    ``bbox`` ([lon_min, lat_min, lon_max, lat_max], default the San Francisco city box) bounds the
+    grid and k-means partitions of the traces; pickups outside it belong to no region.
+    """
 
     grid: list[Annotated[int, Field(ge=1, le=50)]] = Field(
         default_factory=lambda: [4, 4], min_length=2, max_length=2
     )
+    bbox: list[float] = Field(default_factory=lambda: list(SF_CITY_BOX), min_length=4, max_length=4)
+    geojson: ScenarioPath | None = None
+    kmeans: int | None = Field(None, ge=2, le=500)
+    _polygon_count: int = PrivateAttr(0)
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> RegionsConfig:
+        given = [k for k in ("geojson", "kmeans") if getattr(self, k) is not None]
+        if "grid" in self.model_fields_set:
+            given.insert(0, "grid")
+        if len(given) > 1:
+            raise ValueError(f"give only one of grid, geojson, kmeans (got {', '.join(given)})")
+        _check_lonlat_box(self.bbox, "bbox")
+        if self.geojson is not None:
+            from rhcsumo.errors import RegionsError
+            from rhcsumo.regions import PolygonPartition
+
+            try:
+                self._polygon_count = PolygonPartition.from_geojson(self.geojson).n
+            except RegionsError as exc:
+                raise ValueError(str(exc)) from None
+        return self
+
+    @property
+    def kind(self) -> str:
+        if self.geojson is not None:
+            return "geojson"
+        return "kmeans" if self.kmeans is not None else "grid"
 
     @property
     def rows(self) -> int:
@@ -118,6 +171,10 @@ class RegionsConfig(_Strict):
 
     @property
     def n(self) -> int:
+        if self.kind == "geojson":
+            return self._polygon_count
+        if self.kind == "kmeans":
+            return self.kmeans
         return self.rows * self.cols
 
 
@@ -206,16 +263,86 @@ class OutputConfig(_Strict):
     folder: ScenarioPath = Field(default_factory=lambda: Path("results").resolve())
 
 
-class Scenario(_Strict):
+# The shared cabspotting copy beside the project (the data README's layout).
+DEFAULT_TRACES = (PROJECT_ROOT / ".." / "shared" / "data" / "cabspotting").resolve()
+
+
+def _bay_area() -> tuple[float, ...]:
+    from rhcsumo.traces import BAY_AREA  # the valid area for GPS records (lazy: pyarrow)
+
+    return BAY_AREA
+
+
+class HistoryConfig(_Strict):
+    """Historical taxi traces and the demand model learned from them (``learn-demand``).
+
+    ``slot_s`` is the paper's t1 (requests and drop-offs per slot); ``mobility_slot_s`` is t2
+    (the mobility matrix per slot), by default ``dispatch.period_s``. ``model`` is the model file
+    written by ``learn-demand`` (default ``<output.folder>/<name>-history/demand-model.npz``).
+    """
+
+    traces: ScenarioPath = Field(default_factory=lambda: DEFAULT_TRACES)
+    taxis: list[str] | None = Field(None, min_length=1)
+    cache_dir: ScenarioPath | None = Field(default_factory=lambda: PROJECT_ROOT / ".cache")
+    area: list[float] = Field(default_factory=lambda: list(_bay_area()), min_length=4, max_length=4)
+    gap_s: float = Field(600.0, gt=0)
+    slot_s: int = Field(3600, gt=0, le=86_400)
+    mobility_slot_s: int | None = Field(None, gt=0, le=86_400)
+    bootstrap: int = Field(1000, ge=1, le=100_000)
+    seed: int = Field(0, ge=0, lt=2**31)
+    min_day_share: float = Field(0.75, ge=0, le=1)
+    cross_validate: bool = True
+    model: ScenarioPath | None = None
+
+    @model_validator(mode="after")
+    def _slots(self) -> HistoryConfig:
+        _check_lonlat_box(self.area, "area")
+        if 86_400 % self.slot_s:
+            raise ValueError(f"slot_s must divide a day into whole slots (got {self.slot_s})")
+        return self
+
+
+class HistoryScenario(_Strict):
+    """The sections that ``learn-demand`` reads; a full :class:`Scenario` has them too."""
+
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    regions: RegionsConfig = Field(default_factory=RegionsConfig)
+    dispatch: DispatchConfig = Field(default_factory=DispatchConfig)
+    history: HistoryConfig = Field(default_factory=HistoryConfig)
+    output: OutputConfig = Field(default_factory=OutputConfig)
+
+    @property
+    def history_folder(self) -> Path:
+        return self.output.folder / f"{self.name}-history"
+
+    @property
+    def model_path(self) -> Path:
+        return self.history.model or self.history_folder / "demand-model.npz"
+
+    def mobility_slot_s(self) -> int:
+        """t2 of the mobility matrix: history.mobility_slot_s, else dispatch.period_s."""
+        value = self.history.mobility_slot_s
+        if value is None:
+            period = self.dispatch.period_s
+            if period != int(period) or 86_400 % int(period):
+                raise ConfigError(
+                    f"history.mobility_slot_s defaults to dispatch.period_s ({period:g} s), "
+                    "which does not divide a day into whole slots; set history.mobility_slot_s"
+                )
+            value = int(period)
+        if 86_400 % value:
+            raise ConfigError(
+                f"history.mobility_slot_s must divide a day into whole slots (got {value})"
+            )
+        return value
+
+
+class Scenario(HistoryScenario):
     simulation: SimulationConfig
     network: NetworkConfig
-    regions: RegionsConfig = Field(default_factory=RegionsConfig)
     fleet: FleetConfig
     demand: DemandConfig
-    dispatch: DispatchConfig = Field(default_factory=DispatchConfig)
     dispatchers: list[DispatcherConfig] = Field(min_length=1)
-    output: OutputConfig = Field(default_factory=OutputConfig)
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -223,8 +350,7 @@ class Scenario(_Strict):
         rate = self.demand.rate_per_region_per_hour
         if isinstance(rate, list) and len(rate) != n:
             raise ValueError(
-                f"demand.rate_per_region_per_hour has {len(rate)} values but regions.grid "
-                f"{self.regions.rows}x{self.regions.cols} has {n} regions"
+                f"demand.rate_per_region_per_hour has {len(rate)} values but there are {n} regions"
             )
         if self.fleet.per_region is not None and len(self.fleet.per_region) != n:
             raise ValueError(
@@ -309,12 +435,13 @@ _MESSAGE_REWRITES = [
 ]
 
 
-def _describe(error: dict[str, Any]) -> str:
+def _describe(error: dict[str, Any], model: type[BaseModel] | None = None) -> str:
+    model = model or Scenario
     loc = tuple(error["loc"])
     where = _loc_str(loc)
     kind = error["type"]
     if kind == "extra_forbidden":
-        allowed = _allowed_keys(Scenario, loc)
+        allowed = _allowed_keys(model, loc)
         hint = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
         return f"{where}: unknown key{hint}"
     if kind == "union_tag_invalid":
@@ -332,11 +459,13 @@ def _describe(error: dict[str, Any]) -> str:
     return f"{where}: {message}{shown}"
 
 
-def format_validation_error(source: str, exc: ValidationError) -> str:
+def format_validation_error(
+    source: str, exc: ValidationError, model: type[BaseModel] | None = None
+) -> str:
     """One line: the source, then each problem as ``key.path: what was expected``."""
     seen: list[str] = []
     for error in exc.errors(include_url=False):
-        text = _describe(dict(error))
+        text = _describe(dict(error), model or Scenario)
         if text not in seen:
             seen.append(text)
     return f"{source}: " + "; ".join(seen)
@@ -431,3 +560,24 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
         data = apply_override(data, text)
     source = str(path) + (" (with --set overrides)" if overrides else "")
     return validate_scenario(data, source, path.resolve().parent)
+
+
+# Sections only a SUMO run needs; a file with none of them is read as a HistoryScenario.
+_RUN_SECTIONS = ("simulation", "network", "fleet", "demand", "dispatchers")
+
+
+def load_history_scenario(
+    path: str | Path, overrides: list[str] | tuple[str, ...] = ()
+) -> HistoryScenario:
+    """Load a scenario for ``learn-demand``: a full scenario, or one with only the sections it
+    reads (name, regions, dispatch, history, output)."""
+    path = Path(path)
+    data = read_yaml(path)
+    for text in overrides:
+        data = apply_override(data, text)
+    source = str(path) + (" (with --set overrides)" if overrides else "")
+    model = Scenario if any(key in data for key in _RUN_SECTIONS) else HistoryScenario
+    try:
+        return model.model_validate(data, context={"base_dir": path.resolve().parent})
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, exc, model)) from None

@@ -18,6 +18,10 @@ class NetworkError(RhcsumoError):
     """A road network is missing, unreadable or unusable (for example no drivable edges)."""
 
 
+class RegionsError(RhcsumoError):
+    """A partition into regions is malformed: a bad GeoJSON file, ring, k-means input or dict."""
+
+
 class SimulationError(RhcsumoError):
     """SUMO failed while a run was in progress."""
 
@@ -39,3 +43,11 @@ class InfeasibleError(SolveError):
 
 class SolverLimitError(SolveError):
     """The solver stopped at a limit (time or iterations) before reaching an optimum."""
+
+
+class TraceError(RhcsumoError):
+    """Taxi GPS traces are missing or unusable (no folder, no file, a file with no valid line)."""
+
+
+class ModelError(RhcsumoError):
+    """A learned demand model file is missing, malformed or of another version."""

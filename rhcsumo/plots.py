@@ -53,3 +53,59 @@ def plot_comparison(folder: Path, labels: list[str]) -> Path | None:
     path = folder / "comparison.png"
     fig.savefig(path, dpi=110)
     return path
+
+
+def plot_demand(model, path: Path, regions: int = 4) -> Path:
+    """``demand.png``: bootstrap r_hat (with the +-sqrt(V_hat) band) and dp_hat per slot for the
+    regions with the most weekday pickups; weekdays and weekends side by side (the paper's Fig. 4).
+    """
+    fig = Figure(figsize=(11, 7.5), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True)
+    weekday = np.nan_to_num(model.r_mean[0]).sum(axis=0)
+    busiest = np.argsort(-weekday)[:regions]
+    hours = (np.arange(model.r_mean.shape[1]) + 0.5) * model.slot_s / 3600
+    for col, day_type in enumerate(("weekday", "weekend")):
+        count = len(model.days.get(day_type, []))
+        for row, (mean, var, what) in enumerate(
+            (
+                (model.r_mean, model.r_var, "Requests (pickups)"),
+                (model.dp_mean, model.dp_var, "Drop-offs"),
+            )
+        ):
+            ax = axes[row, col]
+            for j in busiest:
+                line = ax.plot(hours, mean[col, :, j], label=f"region {j}")[0]
+                sd = np.sqrt(var[col, :, j])
+                ax.fill_between(
+                    hours,
+                    mean[col, :, j] - sd,
+                    mean[col, :, j] + sd,
+                    color=line.get_color(),
+                    alpha=0.2,
+                    linewidth=0,
+                )
+            ax.set(title=f"{what}, {day_type}s ({count} days)", ylabel="per slot")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize="small")
+    for ax in axes[1]:
+        ax.set(xlabel="local time [h]", xlim=(0, 24), xticks=range(0, 25, 3))
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def plot_mobility(model, path: Path, hour: float = 17.0) -> Path:
+    """``mobility.png``: the weekday mobility matrix C_hat of the slot holding ``hour`` (local)."""
+    slot = int(hour * 3600 // model.mobility_slot_s)
+    C = model.C[0, slot]
+    fig = Figure(figsize=(6.5, 5.5), layout="constrained")
+    ax = fig.subplots()
+    image = ax.imshow(C, vmin=0, vmax=1, cmap="viridis")
+    fig.colorbar(image, ax=ax, label="probability")
+    start = slot * model.mobility_slot_s / 3600
+    ax.set(
+        title=f"C_hat, weekdays, slot from {int(start):02d}:{int(start % 1 * 60):02d}",
+        xlabel="destination region j",
+        ylabel="origin region i",
+    )
+    fig.savefig(path, dpi=110)
+    return path

@@ -31,7 +31,7 @@ import yaml
 from rhcsumo.config import Scenario, dispatcher_label
 from rhcsumo.demand import initial_taxi_edges, poisson_requests
 from rhcsumo.dispatch import Dispatcher, OpenRequest, make_dispatcher
-from rhcsumo.errors import RhcsumoError
+from rhcsumo.errors import ConfigError, RhcsumoError
 from rhcsumo.manifest import build_manifest
 from rhcsumo.metrics import (
     N_TAXI_STATES,
@@ -71,6 +71,11 @@ class RunInputs:
 
 def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
     """Network, regions, requests and fleet placement, drawn from the scenario's seed (pure)."""
+    if scenario.regions.kind != "grid":
+        raise ConfigError(
+            f"regions.{scenario.regions.kind} partitions the historical traces (learn-demand); "
+            "a SUMO run splits the network with regions.grid only"
+        )
     network = load_network(network_file)
     partition = network.partition(scenario.regions.rows, scenario.regions.cols)
     region_edges = edges_by_region(network, partition)

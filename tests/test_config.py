@@ -65,7 +65,7 @@ BAD_OVERRIDES = [
     (["network.path=missing.net.xml"], ["network file not found", "missing.net.xml"]),
     (["network.path=foo.txt"], [".net.xml or .net.xml.gz"]),
     (["dispatch.matching_period_s=0.5"], ["matching_period_s", "shorter than"]),
-    (["bogus=1"], ["bogus: unknown key", "allowed keys: name, simulation"]),
+    (["bogus=1"], ["bogus: unknown key", "allowed keys: name, regions, dispatch, history"]),
 ]
 
 

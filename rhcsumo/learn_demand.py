@@ -1,0 +1,287 @@
+"""``learn-demand``: traces -> events, trips, idle distance -> regions -> the learned model.
+
+The steps are the pure functions of :mod:`rhcsumo.traces`, :mod:`rhcsumo.history`,
+:mod:`rhcsumo.regions` and :mod:`rhcsumo.learn`; this module only wires them to a scenario and
+writes the outputs:
+
+- the model (``history.model``, default ``<output.folder>/<name>-history/demand-model.npz``);
+- in ``<output.folder>/<name>-history/``: ``summary.json`` (every figure printed),
+  ``idle_by_hour.parquet`` (driving per taxi, local day and hour), ``trips.parquet``,
+  ``demand.png`` (r_hat and dp_hat per hour, busiest regions) and ``mobility.png`` (C_hat at
+  17:00 on weekdays).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from rhcsumo import history
+from rhcsumo.config import HistoryScenario
+from rhcsumo.learn import DemandModel, complete_days, fit, mobility_cv_error, place
+from rhcsumo.regions import GridPartition, Partition, PolygonPartition, kmeans_partition
+from rhcsumo.traces import Traces, load_traces
+
+log = logging.getLogger(__name__)
+
+BUSIEST_REPORTED = 3
+
+
+@dataclass
+class LearnResult:
+    model: DemandModel
+    summary: dict[str, Any]
+    by_hour: pd.DataFrame
+    trips: pd.DataFrame
+
+
+def build_partition(scenario: HistoryScenario, pickups: pd.DataFrame) -> Partition:
+    """The scenario's regions in longitude/latitude: grid over bbox, GeoJSON polygons or k-means."""
+    regions = scenario.regions
+    lon_min, lat_min, lon_max, lat_max = regions.bbox
+    if regions.kind == "geojson":
+        return PolygonPartition.from_geojson(regions.geojson)
+    if regions.kind == "kmeans":
+        xy = np.column_stack([pickups["lon"].to_numpy(), pickups["lat"].to_numpy()])
+        return kmeans_partition(
+            xy,
+            regions.kmeans,
+            seed=scenario.history.seed,
+            bbox=tuple(regions.bbox),
+            scale=(history.KM_PER_DEG_LON, history.KM_PER_DEG_LAT),
+        )
+    return GridPartition(lon_min, lat_min, lon_max, lat_max, rows=regions.rows, cols=regions.cols)
+
+
+def _quantiles(values: pd.Series, qs: tuple[float, ...] = (0.05, 0.5, 0.95)) -> dict[str, float]:
+    if values.empty:
+        return {f"p{round(q * 100)}": float("nan") for q in qs}
+    return {f"p{round(q * 100)}": float(values.quantile(q)) for q in qs}
+
+
+def learn_demand(scenario: HistoryScenario, progress: bool = True) -> LearnResult:
+    """Load the traces, derive the tables, learn the model; nothing is written here."""
+    cfg = scenario.history
+    t2 = scenario.mobility_slot_s()
+    started = time.perf_counter()
+    traces: Traces = load_traces(
+        cfg.traces,
+        taxis=cfg.taxis,
+        area=tuple(cfg.area),
+        cache_dir=cfg.cache_dir,
+        progress=progress,
+    )
+    load_s = time.perf_counter() - started
+    for line in traces.report.summary_lines():
+        log.info("%s", line)
+    records = traces.records
+    stages = ["events and trips", "idle distance", "regions", "bootstrap", "cross-validation"]
+    if not cfg.cross_validate:
+        stages.pop()
+    bar = tqdm(total=len(stages), desc="learning", unit="step", disable=not progress)
+
+    def stage(name: str) -> None:
+        bar.set_postfix_str(name)
+
+    stage(stages[0])
+    ev = history.events(records)
+    trips = history.trips(records, cfg.gap_s)
+    bar.update()
+    stage(stages[1])
+    by_hour = history.driving_by_hour(records, cfg.gap_s)
+    idle = history.idle_summary(by_hour)
+    bar.update()
+    stage(stages[2])
+    pickups = ev[ev["kind"] == "pickup"]
+    partition = build_partition(scenario, pickups)
+    inputs = place(ev, trips, partition)
+    selection = complete_days(records, cfg.min_day_share)
+    bar.update()
+    stage(stages[3])
+    model = fit(
+        inputs,
+        selection.used,
+        partition,
+        slot_s=cfg.slot_s,
+        mobility_slot_s=t2,
+        bootstrap=cfg.bootstrap,
+        seed=cfg.seed,
+        cv=cfg.cross_validate,
+    )
+    bar.update()
+    cv_hourly: dict[str, Any] = {}
+    if cfg.cross_validate:
+        stage(stages[4])
+        cv_hourly = _hourly_cv(inputs, selection.used, partition.n, cfg.bootstrap, cfg.seed)
+        bar.update()
+    bar.close()
+
+    in_region = inputs.pickup_region >= 0
+    summary = {
+        "traces": {
+            "folder": str(cfg.traces),
+            "files": traces.report.files,
+            "lines": traces.report.lines,
+            "records": traces.report.records,
+            "rejected": traces.report.bad,
+            "rejected_samples": traces.report.samples,
+            "from_cache": traces.report.from_cache,
+            "load_time_s": round(load_s, 3),
+        },
+        "events": {
+            "pickups": int(in_region.size),
+            "dropoffs": int(inputs.dropoff_region.size),
+            "trips": len(trips),
+            "pickups_in_regions": int(in_region.sum()),
+            "trip_duration_s": _quantiles(trips["duration_s"]),
+            "trip_distance_km": _quantiles(trips["distance_km"]),
+        },
+        "idle": {
+            **idle,
+            "gap_s": cfg.gap_s,
+            "km_per_degree_lat": history.KM_PER_DEG_LAT,
+            "km_per_degree_lon": history.KM_PER_DEG_LON,
+        },
+        "days": {
+            **model.days,
+            "excluded": selection.excluded,
+        },
+        "regions": {
+            "kind": scenario.regions.kind,
+            "n": partition.n,
+            "centres_lonlat": partition.centres().round(5).tolist(),
+        },
+        "model": {
+            "path": str(scenario.model_path),
+            "slot_s": model.slot_s,
+            "mobility_slot_s": model.mobility_slot_s,
+            "bootstrap": model.bootstrap,
+            "seed": model.seed,
+        },
+        "busiest_weekday_regions": _busiest(model),
+        "cv_error": {"model_slots": model.info.get("cv_error", {}), "hourly": cv_hourly},
+        "elapsed_s": round(time.perf_counter() - started, 3),
+    }
+    info = {
+        **model.info,
+        "source": {
+            "files": traces.report.files,
+            "records": traces.report.records,
+            "pickups_in_regions": int(in_region.sum()),
+        },
+    }
+    model = DemandModel(**{**model.__dict__, "info": info})
+    return LearnResult(model=model, summary=summary, by_hour=by_hour, trips=trips)
+
+
+def _hourly_cv(inputs: Any, days: np.ndarray, n: int, bootstrap: int, seed: int) -> dict[str, Any]:
+    """Leave-one-day-out error of hourly weekday C_hat: the paper's h2 = 1..24 setting."""
+    from rhcsumo.learn import daily_counts
+
+    weekdays = days[~history.is_weekend_day(days)]
+    od = np.where(
+        (inputs.trip_origin >= 0) & (inputs.trip_destination >= 0),
+        inputs.trip_origin * n + inputs.trip_destination,
+        -1,
+    )
+    counts = daily_counts(
+        inputs.trip_day, inputs.trip_second // 3600, od, weekdays, 24, n * n
+    ).reshape(weekdays.size, 24, n, n)
+    return {"weekday": mobility_cv_error(counts, bootstrap, seed + 10)}
+
+
+def _busiest(model: DemandModel) -> list[dict[str, Any]]:
+    """The regions with the most weekday pickups, with r_hat for every hour of the day."""
+    r = model.r_mean[0]
+    if np.isnan(r).all():
+        return []
+    per_hour = (
+        r.reshape(-1, 3600 // model.slot_s, model.n).sum(axis=1) if model.slot_s <= 3600 else r
+    )
+    order = np.argsort(-np.nansum(r, axis=0))[:BUSIEST_REPORTED]
+    return [
+        {
+            "region": int(j),
+            "pickups_per_day": float(np.nansum(r[:, j])),
+            "r_hat_per_hour": per_hour[:, j].round(2).tolist(),
+        }
+        for j in order
+    ]
+
+
+def write_outputs(scenario: HistoryScenario, result: LearnResult) -> dict[str, Path]:
+    """Write the model, the summary, the tables and the plots; return their paths."""
+    from rhcsumo.plots import plot_demand, plot_mobility
+
+    folder = scenario.history_folder
+    folder.mkdir(parents=True, exist_ok=True)
+    model_path = scenario.model_path
+    model_path.parent.mkdir(parents=True, exist_ok=True)
+    result.model.save(model_path)
+    paths = {
+        "model": model_path,
+        "summary": folder / "summary.json",
+        "idle_by_hour": folder / "idle_by_hour.parquet",
+        "trips": folder / "trips.parquet",
+        "demand_plot": folder / "demand.png",
+        "mobility_plot": folder / "mobility.png",
+    }
+    result.summary["model"]["bytes"] = model_path.stat().st_size
+    tmp = paths["summary"].with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result.summary, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(paths["summary"])
+    result.by_hour.to_parquet(paths["idle_by_hour"], index=False)
+    result.trips.to_parquet(paths["trips"], index=False)
+    plot_demand(result.model, paths["demand_plot"])
+    plot_mobility(result.model, paths["mobility_plot"])
+    return paths
+
+
+def summary_lines(summary: dict[str, Any]) -> list[str]:
+    """What the command prints: loads, events, idle distance, days, busiest regions, CV."""
+    t, e, i, d = summary["traces"], summary["events"], summary["idle"], summary["days"]
+    lines = [
+        f"traces: {t['records']:,} records from {t['files']} taxis "
+        f"({sum(t['rejected'].values()):,} lines rejected), loaded in {t['load_time_s']:.2f} s"
+        + (" from the cache" if t["from_cache"] else ""),
+    ]
+    for kind, count in t["rejected"].items():
+        if count:
+            samples = ", ".join(t["rejected_samples"].get(kind, []))
+            lines.append(f"  rejected {kind}: {count:,} (e.g. {samples})")
+    lines += [
+        f"events: {e['pickups']:,} pickups ({e['pickups_in_regions']:,} inside the regions), "
+        f"{e['trips']:,} trips; median trip {e['trip_duration_s']['p50'] / 60:.1f} min, "
+        f"{e['trip_distance_km']['p50']:.2f} km",
+        f"idle distance (historical, no dispatch): {i['idle_km']:,.0f} km over "
+        f"{i['on_duty_taxi_hours']:,.0f} on-duty taxi-hours = {i['idle_km_per_taxi_hour']:.2f} km "
+        f"per taxi-hour ({i['idle_km_per_vacant_hour']:.1f} km per vacant taxi-hour)",
+        f"days: {len(d['weekday'])} weekdays, {len(d['weekend'])} weekend days"
+        + (
+            f"; excluded {', '.join(f'{k} ({v})' for k, v in d['excluded'].items())}"
+            if d["excluded"]
+            else ""
+        ),
+    ]
+    for row in summary["busiest_weekday_regions"]:
+        hours = " ".join(f"{v:.0f}" for v in row["r_hat_per_hour"])
+        lines.append(
+            f"region {row['region']}: {row['pickups_per_day']:.0f} weekday pickups/day; "
+            f"r_hat by hour: {hours}"
+        )
+    hourly = summary["cv_error"].get("hourly", {}).get("weekday")
+    if hourly:
+        lines.append(
+            f"C_hat cross-validation (weekdays, hourly, leave one day out): "
+            f"{hourly['relative_frobenius']:.1%} relative Frobenius error (paper: 34.8%), "
+            f"{hourly['total_variation']:.1%} of trips' destinations misassigned"
+        )
+    return lines

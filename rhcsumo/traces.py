@@ -1,0 +1,410 @@
+"""Loading taxi GPS traces in the cabspotting format, with a Parquet cache and a bad-line report.
+
+The format (CRAWDAD epfl/mobility) is one file per taxi, ``new_<cabid>.txt``, plain or
+gzip-compressed (``new_<cabid>.txt.gz``), one record per line::
+
+    latitude longitude occupancy unix_time
+
+with occupancy 1 when a passenger is on board and 0 when vacant, and the time in Unix seconds
+(UTC). Lines may be in any time order; records are sorted by time per taxi.
+
+Nothing is dropped silently. A line is rejected, counted by kind and sampled as ``file:line``
+when it
+
+- ``field_count``: does not have exactly four whitespace-separated fields (a blank line has 0);
+- ``not_a_number``: has a field that is not a finite number, or a time that is not an integer;
+- ``occupancy``: has an occupancy other than 0 or 1;
+- ``outside_area``: lies outside the valid area (by default a generous box around the San
+  Francisco Bay: GPS glitches in the data land in Mexico and Canada);
+- ``duplicate_time``: repeats the time of an earlier valid record of the same taxi (the first
+  one in file order is kept).
+
+The parsed records are cached as Parquet under a key made of every input file's name, size and
+modification time, the loader version and the valid area, so a changed file invalidates the cache.
+"""
+
+from __future__ import annotations
+
+import gzip
+import hashlib
+import json
+import logging
+import os
+import re
+import zlib
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+from rhcsumo.errors import TraceError
+
+log = logging.getLogger(__name__)
+
+# Bump when parsing or validation changes: old caches then no longer match.
+LOADER_VERSION = 1
+
+# (lon_min, lat_min, lon_max, lat_max): the San Francisco Bay Area, generously.
+BAY_AREA = (-123.5, 36.5, -121.0, 39.0)
+
+BAD_KINDS = ("field_count", "not_a_number", "occupancy", "outside_area", "duplicate_time")
+SAMPLES_PER_KIND = 5
+
+RECORD_COLUMNS = ["taxi", "time", "lat", "lon", "occupied"]
+
+_FILE_NAME = re.compile(r"^new_(?P<cab>.+)\.txt(?P<gz>\.gz)?$")
+_READ_THREADS = 2
+
+
+@dataclass
+class TraceReport:
+    """What a load read and what it rejected (counts per kind, a few ``file:line`` samples)."""
+
+    folder: str
+    files: int = 0
+    lines: int = 0
+    records: int = 0
+    bad: dict[str, int] = field(default_factory=lambda: dict.fromkeys(BAD_KINDS, 0))
+    samples: dict[str, list[str]] = field(default_factory=lambda: {k: [] for k in BAD_KINDS})
+    from_cache: bool = False
+
+    @property
+    def rejected(self) -> int:
+        return sum(self.bad.values())
+
+    def add(self, kind: str, file: str, line_numbers: Iterable[int], count: int) -> None:
+        self.bad[kind] += count
+        room = SAMPLES_PER_KIND - len(self.samples[kind])
+        if room > 0:
+            self.samples[kind].extend(f"{file}:{n}" for n in list(line_numbers)[:room])
+
+    def merge(self, other: TraceReport) -> None:
+        self.files += other.files
+        self.lines += other.lines
+        self.records += other.records
+        for kind in BAD_KINDS:
+            self.bad[kind] += other.bad[kind]
+            room = SAMPLES_PER_KIND - len(self.samples[kind])
+            self.samples[kind].extend(other.samples[kind][: max(room, 0)])
+
+    def summary_lines(self) -> list[str]:
+        """Human-readable lines: totals, then one line per kind of rejected line."""
+        source = " (from cache)" if self.from_cache else ""
+        out = [
+            f"{self.records:,} records from {self.files} files in {self.folder}{source}; "
+            f"{self.rejected:,} of {self.lines:,} lines rejected"
+        ]
+        for kind in BAD_KINDS:
+            if self.bad[kind]:
+                out.append(f"  {kind}: {self.bad[kind]:,} (e.g. {', '.join(self.samples[kind])})")
+        return out
+
+    def to_json(self) -> str:
+        data = {k: getattr(self, k) for k in ("folder", "files", "lines", "records")}
+        return json.dumps({**data, "bad": self.bad, "samples": self.samples})
+
+    @classmethod
+    def from_json(cls, text: str) -> TraceReport:
+        data = json.loads(text)
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class TraceFile:
+    taxi: str
+    path: Path
+
+
+def find_trace_files(folder: Path, taxis: Sequence[str] | None = None) -> list[TraceFile]:
+    """The ``new_<cabid>.txt[.gz]`` files of a folder, by taxi id; other files are ignored."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise TraceError(
+            f"trace folder not found: {folder} (set history.traces in the scenario to the folder "
+            "that holds the new_<cabid>.txt[.gz] files)"
+        )
+    found: dict[str, Path] = {}
+    for path in sorted(folder.iterdir()):
+        match = _FILE_NAME.match(path.name)
+        if match is None or not path.is_file():
+            continue
+        cab = match["cab"]
+        if cab in found:
+            raise TraceError(
+                f"taxi {cab!r} has two trace files in {folder}: {found[cab].name} and "
+                f"{path.name}; keep one"
+            )
+        found[cab] = path
+    if not found:
+        raise TraceError(f"no trace files (new_<cabid>.txt or new_<cabid>.txt.gz) in {folder}")
+    if taxis is not None:
+        missing = [t for t in taxis if t not in found]
+        if missing:
+            raise TraceError(f"no trace file for taxi(s) {', '.join(missing[:5])} in {folder}")
+        found = {t: found[t] for t in taxis}
+    return [TraceFile(cab, path) for cab, path in sorted(found.items())]
+
+
+# ----------------------------------------------------------------------------- parsing one file
+
+
+@dataclass
+class _Parsed:
+    lat: np.ndarray
+    lon: np.ndarray
+    occupied: np.ndarray
+    time: np.ndarray
+    line: np.ndarray  # 1-based line number of each record in its file
+    report: TraceReport
+
+
+_ARROW_READ = pacsv.ReadOptions(column_names=["lat", "lon", "occupied", "time"], use_threads=False)
+_ARROW_PARSE = pacsv.ParseOptions(delimiter=" ", ignore_empty_lines=False)
+_ARROW_CONVERT = pacsv.ConvertOptions(
+    column_types={
+        "lat": pa.float64(),
+        "lon": pa.float64(),
+        "occupied": pa.float64(),
+        "time": pa.int64(),
+    }
+)
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        if path.name.endswith(".gz"):
+            with gzip.open(path, "rb") as handle:
+                return handle.read()
+        return path.read_bytes()
+    except (OSError, EOFError, zlib.error) as exc:
+        raise TraceError(f"{path}: cannot read the trace file ({exc})") from None
+
+
+def _parse_fast(data: bytes) -> tuple[np.ndarray, ...] | None:
+    """Arrow's C parser on a well-formed file; None if any line does not parse (then go slow)."""
+    if not data.strip():
+        return None
+    try:
+        table = pacsv.read_csv(
+            pa.py_buffer(data),
+            read_options=_ARROW_READ,
+            parse_options=_ARROW_PARSE,
+            convert_options=_ARROW_CONVERT,
+        )
+    except pa.ArrowInvalid:
+        return None
+    columns = [table.column(name).to_numpy() for name in ("lat", "lon", "occupied", "time")]
+    if any(table.column(i).null_count for i in range(4)):
+        return None
+    return tuple(columns)
+
+
+def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray, ...]:
+    """Line by line, classifying each line that does not parse (only for files that need it)."""
+    lat, lon, occ, time, line = [], [], [], [], []
+    bad: dict[str, list[int]] = {"field_count": [], "not_a_number": []}
+    lines = data.decode("utf-8", errors="replace").splitlines()
+    report.lines += len(lines)
+    for number, raw in enumerate(lines, start=1):
+        fields = raw.split()
+        if len(fields) != 4:
+            bad["field_count"].append(number)
+            continue
+        try:
+            values = [float(f) for f in fields[:3]]
+            t = int(fields[3])
+        except ValueError:
+            bad["not_a_number"].append(number)
+            continue
+        if not all(np.isfinite(values)):
+            bad["not_a_number"].append(number)
+            continue
+        lat.append(values[0])
+        lon.append(values[1])
+        occ.append(values[2])
+        time.append(t)
+        line.append(number)
+    for kind, numbers in bad.items():
+        if numbers:
+            report.add(kind, name, numbers, len(numbers))
+    return (
+        np.asarray(lat, dtype=float),
+        np.asarray(lon, dtype=float),
+        np.asarray(occ, dtype=float),
+        np.asarray(time, dtype=np.int64),
+        np.asarray(line, dtype=np.int64),
+    )
+
+
+def parse_trace_file(path: Path, area: tuple[float, float, float, float] = BAY_AREA) -> _Parsed:
+    """Parse and validate one taxi's file; records sorted by time (file order among ties)."""
+    name = path.name
+    report = TraceReport(folder=str(path.parent), files=1)
+    data = _read_bytes(path)
+    fast = _parse_fast(data)
+    if fast is not None:
+        lat, lon, occ, time = fast
+        report.lines = lat.size
+        line = np.arange(1, lat.size + 1, dtype=np.int64)
+        finite = np.isfinite(lat) & np.isfinite(lon) & np.isfinite(occ)
+        if not finite.all():
+            report.add("not_a_number", name, line[~finite], int((~finite).sum()))
+            lat, lon, occ, time, line = (a[finite] for a in (lat, lon, occ, time, line))
+    else:
+        lat, lon, occ, time, line = _parse_slow(data, name, report)
+
+    good_occ = (occ == 0) | (occ == 1)
+    if not good_occ.all():
+        report.add("occupancy", name, line[~good_occ], int((~good_occ).sum()))
+    lon_min, lat_min, lon_max, lat_max = area
+    inside = (lat >= lat_min) & (lat <= lat_max) & (lon >= lon_min) & (lon <= lon_max)
+    outside = good_occ & ~inside
+    if outside.any():
+        report.add("outside_area", name, line[outside], int(outside.sum()))
+    keep = good_occ & inside
+    lat, lon, occ, time, line = (a[keep] for a in (lat, lon, occ, time, line))
+
+    order = np.argsort(time, kind="stable")
+    lat, lon, occ, time, line = (a[order] for a in (lat, lon, occ, time, line))
+    repeated = np.zeros(time.size, dtype=bool)
+    repeated[1:] = time[1:] == time[:-1]
+    if repeated.any():
+        report.add("duplicate_time", name, np.sort(line[repeated]), int(repeated.sum()))
+        lat, lon, occ, time, line = (a[~repeated] for a in (lat, lon, occ, time, line))
+    if time.size == 0:
+        what = "it is empty" if not data.strip() else f"all {report.lines} lines were rejected"
+        raise TraceError(f"{path}: no valid record ({what}); fix or remove the file")
+    report.records = time.size
+    return _Parsed(lat, lon, occ.astype(np.int8), time, line, report)
+
+
+# ----------------------------------------------------------------------------- the whole folder
+
+
+@dataclass
+class Traces:
+    """Every valid record, sorted by taxi then time, and the report of what was rejected.
+
+    ``records`` columns: ``taxi`` (categorical cab id), ``time`` (Unix s, int64), ``lat``,
+    ``lon`` (degrees), ``occupied`` (int8, 1 with a passenger).
+    """
+
+    records: pd.DataFrame
+    report: TraceReport
+
+    @property
+    def taxis(self) -> list[str]:
+        return list(self.records["taxi"].cat.categories)
+
+
+def _cache_key(files: list[TraceFile], area: tuple[float, ...]) -> str:
+    digest = hashlib.sha256(f"v{LOADER_VERSION};area={area!r}".encode())
+    for item in files:
+        stat = item.path.stat()
+        digest.update(f";{item.path.name}:{stat.st_size}:{stat.st_mtime_ns}".encode())
+    return digest.hexdigest()
+
+
+def cache_path(cache_dir: Path, folder: Path, files: list[TraceFile]) -> Path:
+    """One cache file per (folder, set of taxis): a rebuild replaces it instead of adding one."""
+    names = ",".join(item.taxi for item in files)
+    ident = hashlib.sha256(f"{Path(folder).resolve()}|{names}".encode()).hexdigest()[:16]
+    return Path(cache_dir) / f"traces-{ident}.parquet"
+
+
+def _read_cache(path: Path, key: str) -> Traces | None:
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (OSError, pa.ArrowException):
+        return None
+    if meta.get(b"rhcsumo.key", b"").decode() != key:
+        return None
+    try:
+        records = pq.read_table(path).to_pandas()
+    except (OSError, pa.ArrowException) as exc:
+        log.warning("ignoring an unreadable trace cache %s (%s)", path, exc)
+        return None
+    report = TraceReport.from_json(meta[b"rhcsumo.report"].decode())
+    report.from_cache = True
+    return Traces(records, report)
+
+
+def _write_cache(path: Path, key: str, traces: Traces) -> None:
+    """Atomic: a crash leaves the old cache or none, never half a file."""
+    table = pa.Table.from_pandas(traces.records, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[b"rhcsumo.key"] = key.encode()
+    meta[b"rhcsumo.report"] = traces.report.to_json().encode()
+    table = table.replace_schema_metadata(meta)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(table, tmp, compression="lz4")
+        os.replace(tmp, path)
+    except OSError as exc:
+        if tmp.is_file():
+            tmp.unlink()
+        log.warning(
+            "could not write the trace cache %s (%s); the next load parses again", path, exc
+        )
+
+
+def _assemble(files: list[TraceFile], parsed: list[_Parsed], folder: Path) -> Traces:
+    report = TraceReport(folder=str(folder))
+    for item in parsed:
+        report.merge(item.report)
+    sizes = np.array([p.time.size for p in parsed])
+    codes = np.repeat(
+        np.arange(len(files), dtype=np.int16 if len(files) < 2**15 else np.int32), sizes
+    )
+    records = pd.DataFrame(
+        {
+            "taxi": pd.Categorical.from_codes(codes, categories=[f.taxi for f in files]),
+            "time": np.concatenate([p.time for p in parsed]),
+            "lat": np.concatenate([p.lat for p in parsed]),
+            "lon": np.concatenate([p.lon for p in parsed]),
+            "occupied": np.concatenate([p.occupied for p in parsed]),
+        },
+        columns=RECORD_COLUMNS,
+    )
+    return Traces(records, report)
+
+
+def load_traces(
+    folder: str | Path,
+    *,
+    taxis: Sequence[str] | None = None,
+    area: tuple[float, float, float, float] = BAY_AREA,
+    cache_dir: str | Path | None = None,
+    progress: bool = False,
+) -> Traces:
+    """Read every taxi's file of ``folder`` (or only ``taxis``), from the cache when it is current.
+
+    Raises :class:`TraceError` for a missing or empty folder, an unreadable file, or a file with
+    no valid line. Rejected lines are in ``report`` (and logged), never silently dropped.
+    """
+    folder = Path(folder)
+    files = find_trace_files(folder, taxis)
+    area = tuple(float(v) for v in area)
+    key = _cache_key(files, area)
+    cached_at = cache_path(Path(cache_dir), folder, files) if cache_dir is not None else None
+    if cached_at is not None and cached_at.is_file():
+        traces = _read_cache(cached_at, key)
+        if traces is not None:
+            return traces
+    with ThreadPoolExecutor(_READ_THREADS) as pool:
+        jobs = pool.map(lambda item: parse_trace_file(item.path, area), files)
+        parsed = list(
+            tqdm(jobs, total=len(files), desc="reading traces", unit="file", disable=not progress)
+        )
+    traces = _assemble(files, parsed, folder)
+    if cached_at is not None:
+        _write_cache(cached_at, key, traces)
+    return traces
