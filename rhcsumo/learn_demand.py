@@ -7,8 +7,8 @@ writes the outputs:
 - the model (``history.model``, default ``<output.folder>/<name>-history/demand-model.npz``);
 - in ``<output.folder>/<name>-history/``: ``summary.json`` (every figure printed),
   ``idle_by_hour.parquet`` (driving per taxi, local day and hour), ``trips.parquet``,
-  ``demand.png`` (r_hat and dp_hat per hour, busiest regions) and ``mobility.png`` (C_hat at
-  17:00 on weekdays).
+  ``demand.png`` (r_hat and dp_hat per slot, busiest regions), ``mobility.png`` (C_hat at
+  17:00 on weekdays) and ``idle.png`` (historical idle km per on-duty taxi-hour by hour of day).
 """
 
 from __future__ import annotations
@@ -199,19 +199,17 @@ def _hourly_cv(inputs: Any, days: np.ndarray, n: int, bootstrap: int, seed: int)
 
 
 def _busiest(model: DemandModel) -> list[dict[str, Any]]:
-    """The regions with the most weekday pickups, with r_hat for every hour of the day."""
+    """The regions with the most weekday pickups, with r_hat for every slot of the day."""
     r = model.r_mean[0]
     if np.isnan(r).all():
         return []
-    per_hour = (
-        r.reshape(-1, 3600 // model.slot_s, model.n).sum(axis=1) if model.slot_s <= 3600 else r
-    )
     order = np.argsort(-np.nansum(r, axis=0))[:BUSIEST_REPORTED]
     return [
         {
             "region": int(j),
             "pickups_per_day": float(np.nansum(r[:, j])),
-            "r_hat_per_hour": per_hour[:, j].round(2).tolist(),
+            "slot_s": model.slot_s,
+            "r_hat_per_slot": r[:, j].round(2).tolist(),
         }
         for j in order
     ]
@@ -219,7 +217,7 @@ def _busiest(model: DemandModel) -> list[dict[str, Any]]:
 
 def write_outputs(scenario: HistoryScenario, result: LearnResult) -> dict[str, Path]:
     """Write the model, the summary, the tables and the plots; return their paths."""
-    from rhcsumo.plots import plot_demand, plot_mobility
+    from rhcsumo.plots import plot_demand, plot_idle_by_hour, plot_mobility
 
     folder = scenario.history_folder
     folder.mkdir(parents=True, exist_ok=True)
@@ -233,6 +231,7 @@ def write_outputs(scenario: HistoryScenario, result: LearnResult) -> dict[str, P
         "trips": folder / "trips.parquet",
         "demand_plot": folder / "demand.png",
         "mobility_plot": folder / "mobility.png",
+        "idle_plot": folder / "idle.png",
     }
     result.summary["model"]["bytes"] = model_path.stat().st_size
     tmp = paths["summary"].with_suffix(".json.tmp")
@@ -242,6 +241,7 @@ def write_outputs(scenario: HistoryScenario, result: LearnResult) -> dict[str, P
     result.trips.to_parquet(paths["trips"], index=False)
     plot_demand(result.model, paths["demand_plot"])
     plot_mobility(result.model, paths["mobility_plot"])
+    plot_idle_by_hour(result.by_hour, paths["idle_plot"])
     return paths
 
 
@@ -272,10 +272,10 @@ def summary_lines(summary: dict[str, Any]) -> list[str]:
         ),
     ]
     for row in summary["busiest_weekday_regions"]:
-        hours = " ".join(f"{v:.0f}" for v in row["r_hat_per_hour"])
+        slots = " ".join(f"{v:.0f}" for v in row["r_hat_per_slot"])
         lines.append(
             f"region {row['region']}: {row['pickups_per_day']:.0f} weekday pickups/day; "
-            f"r_hat by hour: {hours}"
+            f"r_hat per {row['slot_s'] / 3600:g} h slot from 00:00: {slots}"
         )
     hourly = summary["cv_error"].get("hourly", {}).get("weekday")
     if hourly:

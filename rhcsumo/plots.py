@@ -109,3 +109,31 @@ def plot_mobility(model, path: Path, hour: float = 17.0) -> Path:
     )
     fig.savefig(path, dpi=110)
     return path
+
+
+def plot_idle_by_hour(by_hour: pd.DataFrame, path: Path) -> Path:
+    """``idle.png``: the historical idle distance by local hour of day, weekdays and weekends:
+    vacant km per on-duty taxi-hour (left) and taxis on duty (right; taxi-hours per day)."""
+    fig = Figure(figsize=(11, 4), layout="constrained")
+    ax_km, ax_duty = fig.subplots(1, 2)
+    for weekend, label in ((False, "weekdays"), (True, "weekends")):
+        part = by_hour[by_hour["weekend"] == weekend]
+        if part.empty:
+            continue
+        sums = part.groupby("hour")[["vacant_km", "vacant_s", "occupied_s"]].sum()
+        on_duty_h = (sums["vacant_s"] + sums["occupied_s"]) / 3600
+        ax_km.plot(sums.index, sums["vacant_km"] / on_duty_h, marker="o", label=label)
+        days = part["day"].nunique()
+        ax_duty.plot(sums.index, on_duty_h / days, marker="o", label=label)
+    ax_km.set(
+        title="Idle (vacant) km per on-duty taxi-hour",
+        xlabel="local hour",
+        ylabel="km per taxi-hour",
+    )
+    ax_duty.set(title="Taxis on duty", xlabel="local hour", ylabel="taxi-hours per day")
+    for ax in (ax_km, ax_duty):
+        ax.set(xlim=(-0.5, 23.5), xticks=range(0, 24, 3))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="small")
+    fig.savefig(path, dpi=110)
+    return path

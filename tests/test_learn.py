@@ -230,7 +230,7 @@ def test_learn_demand_end_to_end(tmp_path: Path):
     assert summary["events"]["pickups"] == 48 and summary["events"]["trips"] == 48
     # vacant driving per hour per taxi: 0.01 + 0.05 deg of longitude... counted pairs only
     assert summary["idle"]["idle_km"] > 0 and summary["traces"]["records"] == 2 * 24 * 6
-    for key in ("demand_plot", "mobility_plot", "idle_by_hour", "trips"):
+    for key in ("demand_plot", "mobility_plot", "idle_plot", "idle_by_hour", "trips"):
         assert paths[key].stat().st_size > 0
 
     done = run_cli("learn-demand", str(path), "--no-progress")
