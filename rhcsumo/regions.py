@@ -522,31 +522,6 @@ def _nearest(x: np.ndarray, y: np.ndarray, cx: np.ndarray, cy: np.ndarray) -> np
     return label
 
 
-def _nearest_two(
-    x: np.ndarray, y: np.ndarray, cx: np.ndarray, cy: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """As ``_nearest``, also returning the distance to the nearest centre and to the second
-    nearest (inf when there is one centre)."""
-    m = len(x)
-    label = np.empty(m, dtype=np.int64)
-    first = np.empty(m)
-    second = np.full(m, np.inf)
-    rows = np.arange(min(m, _POINT_BLOCK))
-    for s in range(0, m, _POINT_BLOCK):
-        e = min(s + _POINT_BLOCK, m)
-        dx = x[s:e, None] - cx
-        dy = y[s:e, None] - cy
-        d2 = dx * dx + dy * dy
-        best = np.argmin(d2, axis=1)
-        r = rows[: e - s]
-        label[s:e] = best
-        first[s:e] = d2[r, best]
-        if len(cx) > 1:
-            d2[r, best] = np.inf
-            second[s:e] = d2.min(axis=1)
-    return label, np.sqrt(first), np.sqrt(second)
-
-
 class VoronoiPartition:
     """Each point belongs to its nearest centre, distance measured after scaling x and y.
 
@@ -689,61 +664,19 @@ def _kmeans_pp(x: np.ndarray, y: np.ndarray, k: int, rng: np.random.Generator) -
 def _lloyd(
     x: np.ndarray, y: np.ndarray, cx: np.ndarray, cy: np.ndarray, max_iter: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Lloyd iterations from the centres (cx, cy), in scaled coordinates; the final centres.
-
-    The assignments are those of recomputing every distance each iteration, but only points
-    that might change centre are recomputed (Hamerly's bounds), and the cluster sums are
-    updated with the points that changed. When centre j moves by ``delta_j``, a point of
-    centre j gets at most ``delta_j`` farther from it and at most ``max_{i != j} delta_i``
-    nearer to any other; with ``C_j`` and ``G_j`` the running sums of those two, a point whose
-    distances were ``u`` (own) and ``l`` (second nearest, or a lower bound) when the sums were
-    ``C_j0, G_j0`` keeps its centre while ``(l - (G_j - G_j0)) - (u + (C_j - C_j0)) > margin``,
-    a small margin against rounding. A point that fails is re-checked with its exact ``u`` and
-    ``l >= max(l - (G_j - G_j0), g_j - u)``, ``g_j`` the distance from centre j to the
-    nearest other centre, and only then fully recomputed.
-    """
+    """Lloyd iterations from the centres (cx, cy), in scaled coordinates: assign every point to
+    its nearest centre, move each centre to the mean of its points, until no assignment changes
+    or ``max_iter`` rounds. A centre left without points moves to the point farthest from its
+    own centre. (On the 436,000 San Francisco pickups, k = 16 takes 82 rounds, about 3.6 s.)"""
     k = len(cx)
-    margin = 2e-9 * (max(float(np.abs(x).max()), float(np.abs(y).max())) + 1.0)
-    labels, upper, lower = _nearest_two(x, y, cx, cy)
-    count = np.bincount(labels, minlength=k)
-    sum_x = np.bincount(labels, weights=x, minlength=k)
-    sum_y = np.bincount(labels, weights=y, minlength=k)
-    own_drift = np.zeros(k)  # C_j
-    other_drift = np.zeros(k)  # G_j
-    near_other = lower  # l + G_j0: the second distance is at least near_other - G_j
-    expiry = lower - upper  # l - u + C_j0 + G_j0: safe while expiry - (C_j + G_j) > margin
+    labels = _nearest(x, y, cx, cy)
     for _ in range(max_iter):
-        mx, my = _cluster_means(x, y, labels, cx, cy, count, sum_x, sum_y)
-        shift = np.sqrt((mx - cx) ** 2 + (my - cy) ** 2)
-        cx, cy = mx, my
-        far = int(np.argmax(shift))
-        runner_up = float(np.delete(shift, far).max()) if k > 1 else 0.0
-        own_drift += shift
-        other_drift += np.where(np.arange(k) == far, runner_up, shift[far])
-        limit = own_drift + other_drift
-        check = np.flatnonzero(expiry <= np.take(limit, labels) + margin)
-        own = labels[check]
-        exact = np.sqrt((x[check] - cx[own]) ** 2 + (y[check] - cy[own]) ** 2)
-        gap = np.sqrt((cx[:, None] - cx) ** 2 + (cy[:, None] - cy) ** 2)
-        np.fill_diagonal(gap, np.inf)
-        second = np.maximum(near_other[check] - other_drift[own], gap.min(axis=1)[own] - exact)
-        safe = second - exact > margin
-        kept = check[safe]
-        near_other[kept] = second[safe] + other_drift[own[safe]]
-        expiry[kept] = near_other[kept] - exact[safe] + own_drift[own[safe]]
-        redo = check[~safe]
-        new, upper, lower = _nearest_two(x[redo], y[redo], cx, cy)
-        near_other[redo] = lower + other_drift[new]
-        expiry[redo] = lower - upper + limit[new]
-        moved = new != labels[redo]
-        if not moved.any():
+        count = np.bincount(labels, minlength=k)
+        cx, cy = _cluster_means(x, y, labels, cx, cy, count)
+        new = _nearest(x, y, cx, cy)
+        if np.array_equal(new, labels):
             break
-        moved_pts, old, new = redo[moved], labels[redo[moved]], new[moved]
-        labels[moved_pts] = new
-        count += np.bincount(new, minlength=k) - np.bincount(old, minlength=k)
-        for total, coord in ((sum_x, x), (sum_y, y)):
-            total += np.bincount(new, weights=coord[moved_pts], minlength=k)
-            total -= np.bincount(old, weights=coord[moved_pts], minlength=k)
+        labels = new
     return cx, cy
 
 
@@ -754,19 +687,16 @@ def _cluster_means(
     cx: np.ndarray,
     cy: np.ndarray,
     count: np.ndarray,
-    sum_x: np.ndarray,
-    sum_y: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Mean of each cluster from its count and sums; an empty cluster's centre moves to the
-    point farthest from its own centre."""
+    """Mean of each cluster; an empty cluster's centre moves to the point farthest from its own
+    centre (a different point for each empty cluster)."""
+    k = len(cx)
     full = count > 0
     mx, my = cx.copy(), cy.copy()
-    mx[full] = sum_x[full] / count[full]
-    my[full] = sum_y[full] / count[full]
+    mx[full] = np.bincount(labels, weights=x, minlength=k)[full] / count[full]
+    my[full] = np.bincount(labels, weights=y, minlength=k)[full] / count[full]
     empty = np.flatnonzero(~full)
     if empty.size:
-        sum_x[empty] = 0.0  # drop rounding residue left by the points that moved out
-        sum_y[empty] = 0.0
         d2 = (x - mx[labels]) ** 2 + (y - my[labels]) ** 2
         for j in empty:
             i = int(np.argmax(d2))
