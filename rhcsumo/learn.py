@@ -318,6 +318,18 @@ def place(events: pd.DataFrame, trips: pd.DataFrame, partition: Partition) -> Le
     )
 
 
+def trip_counts(inputs: LearnInputs, days: np.ndarray, slot_s: int, n: int) -> np.ndarray:
+    """T_d(h2): (days, S2, n, n) trips by pickup slot, origin and destination region."""
+    od = np.where(
+        (inputs.trip_origin >= 0) & (inputs.trip_destination >= 0),
+        inputs.trip_origin * n + inputs.trip_destination,
+        -1,
+    )
+    slots = history.SECONDS_PER_DAY // slot_s
+    counts = daily_counts(inputs.trip_day, inputs.trip_second // slot_s, od, days, slots, n * n)
+    return counts.reshape(days.size, slots, n, n)
+
+
 def fit(
     inputs: LearnInputs,
     days: np.ndarray,
@@ -343,11 +355,6 @@ def fit(
     weekend = history.is_weekend_day(days)
     day_lists: dict[str, list[str]] = {}
     info: dict[str, Any] = {"cv_error": {}}
-    od = np.where(
-        (inputs.trip_origin >= 0) & (inputs.trip_destination >= 0),
-        inputs.trip_origin * n + inputs.trip_destination,
-        -1,
-    )
     for t, name in enumerate(DAY_TYPES):
         chosen = days[weekend == bool(t)]
         day_lists[name] = [history.day_label(int(d)) for d in chosen]
@@ -364,9 +371,7 @@ def fit(
             s1,
             n,
         )
-        trips_d = daily_counts(
-            inputs.trip_day, inputs.trip_second // mobility_slot_s, od, chosen, s2, n * n
-        ).reshape(chosen.size, s2, n, n)
+        trips_d = trip_counts(inputs, chosen, mobility_slot_s, n)
         weights = bootstrap_weights(rng, chosen.size, bootstrap)
         out["r_mean"][t], out["r_var"][t] = bootstrap_mean_var(r_d, weights)
         out["dp_mean"][t], out["dp_var"][t] = bootstrap_mean_var(dp_d, weights)

@@ -26,7 +26,15 @@ from tqdm import tqdm
 
 from rhcsumo import history
 from rhcsumo.config import HistoryScenario
-from rhcsumo.learn import DemandModel, complete_days, fit, mobility_cv_error, place
+from rhcsumo.learn import (
+    DemandModel,
+    LearnInputs,
+    complete_days,
+    fit,
+    mobility_cv_error,
+    place,
+    trip_counts,
+)
 from rhcsumo.regions import GridPartition, Partition, PolygonPartition, kmeans_partition
 from rhcsumo.traces import Traces, load_traces
 
@@ -182,19 +190,12 @@ def learn_demand(scenario: HistoryScenario, progress: bool = True) -> LearnResul
     return LearnResult(model=model, summary=summary, by_hour=by_hour, trips=trips)
 
 
-def _hourly_cv(inputs: Any, days: np.ndarray, n: int, bootstrap: int, seed: int) -> dict[str, Any]:
+def _hourly_cv(
+    inputs: LearnInputs, days: np.ndarray, n: int, bootstrap: int, seed: int
+) -> dict[str, Any]:
     """Leave-one-day-out error of hourly weekday C_hat: the paper's h2 = 1..24 setting."""
-    from rhcsumo.learn import daily_counts
-
     weekdays = days[~history.is_weekend_day(days)]
-    od = np.where(
-        (inputs.trip_origin >= 0) & (inputs.trip_destination >= 0),
-        inputs.trip_origin * n + inputs.trip_destination,
-        -1,
-    )
-    counts = daily_counts(
-        inputs.trip_day, inputs.trip_second // 3600, od, weekdays, 24, n * n
-    ).reshape(weekdays.size, 24, n, n)
+    counts = trip_counts(inputs, weekdays, 3600, n)
     return {"weekday": mobility_cv_error(counts, bootstrap, seed + 10)}
 
 
