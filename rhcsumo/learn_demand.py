@@ -13,7 +13,6 @@ writes the outputs:
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ from tqdm import tqdm
 
 from rhcsumo import history
 from rhcsumo.config import HistoryScenario
+from rhcsumo.files import write_json, write_parquet
 from rhcsumo.learn import (
     DemandModel,
     LearnInputs,
@@ -235,11 +235,9 @@ def write_outputs(scenario: HistoryScenario, result: LearnResult) -> dict[str, P
         "idle_plot": folder / "idle.png",
     }
     result.summary["model"]["bytes"] = model_path.stat().st_size
-    tmp = paths["summary"].with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(result.summary, indent=2) + "\n", encoding="utf-8")
-    tmp.replace(paths["summary"])
-    result.by_hour.to_parquet(paths["idle_by_hour"], index=False)
-    result.trips.to_parquet(paths["trips"], index=False)
+    write_json(paths["summary"], result.summary)
+    write_parquet(paths["idle_by_hour"], result.by_hour)
+    write_parquet(paths["trips"], result.trips)
     plot_demand(result.model, paths["demand_plot"])
     plot_mobility(result.model, paths["mobility_plot"])
     plot_idle_by_hour(result.by_hour, paths["idle_plot"])

@@ -12,7 +12,6 @@ SUMO's own ``sumo.log`` and ``tripinfo.xml``.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import os
@@ -32,6 +31,7 @@ from rhcsumo.config import Scenario, dispatcher_label
 from rhcsumo.demand import initial_taxi_edges, poisson_requests
 from rhcsumo.dispatch import Dispatcher, OpenRequest, make_dispatcher
 from rhcsumo.errors import ConfigError, RhcsumoError
+from rhcsumo.files import write_json, write_parquet
 from rhcsumo.manifest import build_manifest
 from rhcsumo.metrics import (
     N_TAXI_STATES,
@@ -142,34 +142,6 @@ def slot_table(
             "mismatch": np.repeat(mismatch, n),
         }
     )
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
-def _json_safe(value: Any) -> Any:
-    """NaN and infinities become null: strict JSON has no such numbers."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
-
-
-def write_json(path: Path, payload: dict[str, Any]) -> None:
-    text = json.dumps(_json_safe(payload), indent=2, sort_keys=True, allow_nan=False) + "\n"
-    _atomic_write_bytes(path, text.encode())
-
-
-def write_parquet(path: Path, frame: pd.DataFrame) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    frame.to_parquet(tmp, index=False)
-    os.replace(tmp, path)
 
 
 class _RunLog:
