@@ -4,7 +4,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
-SCENARIO ?= scenarios/grid-smoke.yaml
+SCENARIO ?= scenarios/sf-north.yaml
 
 .PHONY: run test lint bench bench-rhc clean-venv
 

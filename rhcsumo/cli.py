@@ -1,4 +1,4 @@
-"""Command line: ``python -m rhcsumo run|validate|learn-demand|solve ...``.
+"""Command line: ``python -m rhcsumo run|validate|learn-demand|solve|build-network ...``.
 
 User errors print one line and exit with status 2; ``--debug`` shows the traceback instead.
 """
@@ -69,7 +69,28 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SECONDS",
         help="stop the solver after this",
     )
+    build = commands.add_parser(
+        "build-network",
+        help="turn an OpenStreetMap extract into a SUMO network that taxis can use everywhere",
+    )
+    build.add_argument("osm_file", metavar="OSM_FILE", help="OpenStreetMap extract (.osm)")
+    build.add_argument(
+        "--out", required=True, metavar="DIR", help="folder for NAME.net.xml.gz and the report"
+    )
+    build.add_argument("--name", default=None, help="network name (default: the OSM file's stem)")
     return parser
+
+
+def _cmd_build_network(args: argparse.Namespace) -> int:
+    from rhcsumo.netbuild import REPORT_FILE, build_network
+
+    report = build_network(args.osm_file, args.out, name=args.name)
+    for line in report.lines():
+        print(line)
+    size_mb = Path(report.network_path).stat().st_size / 1e6
+    print(f"network: {report.network_path} ({size_mb:.1f} MB)")
+    print(f"report: {Path(args.out) / REPORT_FILE}")
+    return 0
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -148,6 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "validate": _cmd_validate,
         "learn-demand": _cmd_learn_demand,
         "solve": _cmd_solve,
+        "build-network": _cmd_build_network,
     }
     from rhcsumo.batch import BatchInterrupted
 

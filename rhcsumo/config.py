@@ -18,11 +18,14 @@ from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
     PrivateAttr,
+    Tag,
     ValidationError,
     ValidationInfo,
     model_validator,
@@ -117,34 +120,35 @@ def _check_lonlat_box(box: list[float], key: str) -> None:
         )
 
 
+DEFAULT_GRID = (4, 4)  # the paper's 16 regions
+
+
 class RegionsConfig(_Strict):
     """How the city is split into regions.
 
-    - ``grid: [rows, cols]`` (default [4, 4]): the paper's equal-area partition. In a SUMO run it
-      covers the network's bounding box; for historical traces it covers ``bbox``.
-    - ``geojson: FILE``: one region per polygon feature (longitude, latitude), traces only.
-    - ``kmeans: k``: k regions around the k-means centres of the pickups in ``bbox``, traces only.
+    - ``grid: [rows, cols]`` (the default, [4, 4]): the paper's equal-area partition. With
+      Poisson demand it covers the network's x-y bounding box; otherwise ``bbox``.
+    - ``geojson: FILE``: one region per polygon feature (longitude, latitude).
+    - ``kmeans: k``: k regions around the k-means centres of the trace pickups in ``bbox``.
 
-    ``bbox`` ([lon_min, lat_min, lon_max, lat_max], default the San Francisco city box) bounds the
-    grid and k-means partitions of the traces; pickups outside it belong to no region.
+    ``bbox`` ([lon_min, lat_min, lon_max, lat_max]) bounds the grid and k-means partitions in
+    longitude/latitude; pickups outside it belong to no region. Its default is the network's
+    area in a run on a geo-referenced network, and the San Francisco city box for learn-demand.
     """
 
-    grid: list[Annotated[int, Field(ge=1, le=50)]] = Field(
-        default_factory=lambda: [4, 4], min_length=2, max_length=2
-    )
-    bbox: list[float] = Field(default_factory=lambda: list(SF_CITY_BOX), min_length=4, max_length=4)
+    grid: list[Annotated[int, Field(ge=1, le=50)]] | None = Field(None, min_length=2, max_length=2)
+    bbox: list[float] | None = Field(None, min_length=4, max_length=4)
     geojson: ScenarioPath | None = None
     kmeans: int | None = Field(None, ge=2, le=500)
     _polygon_count: int = PrivateAttr(0)
 
     @model_validator(mode="after")
     def _one_kind(self) -> RegionsConfig:
-        given = [k for k in ("geojson", "kmeans") if getattr(self, k) is not None]
-        if "grid" in self.model_fields_set:
-            given.insert(0, "grid")
+        given = [k for k in ("grid", "geojson", "kmeans") if getattr(self, k) is not None]
         if len(given) > 1:
             raise ValueError(f"give only one of grid, geojson, kmeans (got {', '.join(given)})")
-        _check_lonlat_box(self.bbox, "bbox")
+        if self.bbox is not None:
+            _check_lonlat_box(self.bbox, "bbox")
         if self.geojson is not None:
             from rhcsumo.errors import RegionsError
             from rhcsumo.regions import PolygonPartition
@@ -163,11 +167,11 @@ class RegionsConfig(_Strict):
 
     @property
     def rows(self) -> int:
-        return self.grid[0]
+        return (self.grid or DEFAULT_GRID)[0]
 
     @property
     def cols(self) -> int:
-        return self.grid[1]
+        return (self.grid or DEFAULT_GRID)[1]
 
     @property
     def n(self) -> int:
@@ -179,10 +183,14 @@ class RegionsConfig(_Strict):
 
 
 class FleetConfig(_Strict):
-    """The taxis: how many, where they start, and their SUMO taxi-device timings."""
+    """The taxis: how many, where they start, and their SUMO taxi-device timings.
+
+    ``placement: trace`` (with trace demand) takes the fleet from the traces at the window's
+    start; ``size`` is then the size of the uniform fleet used if the traces are missing.
+    """
 
     size: int = Field(ge=1, le=100_000)
-    placement: Literal["uniform", "per-region"] = "uniform"
+    placement: Literal["uniform", "per-region", "trace"] = "uniform"
     per_region: list[Annotated[int, Field(ge=0)]] | None = None
     person_capacity: int = Field(4, ge=1, le=20)
     pickup_duration_s: float = Field(10.0, ge=0, le=3600)
@@ -202,7 +210,7 @@ class FleetConfig(_Strict):
         return self
 
 
-class DemandConfig(_Strict):
+class PoissonDemandConfig(_Strict):
     """Synthetic Poisson requests: a rate per region per hour and a destination rule."""
 
     kind: Literal["poisson"] = "poisson"
@@ -212,7 +220,7 @@ class DemandConfig(_Strict):
     max_wait_s: float = Field(900.0, gt=0)
 
     @model_validator(mode="after")
-    def _rate_non_negative(self) -> DemandConfig:
+    def _rate_non_negative(self) -> PoissonDemandConfig:
         rate = self.rate_per_region_per_hour
         if isinstance(rate, float) and rate < 0:
             raise ValueError(f"rate_per_region_per_hour must be >= 0 (got {rate:g})")
@@ -221,6 +229,74 @@ class DemandConfig(_Strict):
     def rates(self, n_regions: int) -> list[float]:
         rate = self.rate_per_region_per_hour
         return [float(rate)] * n_regions if isinstance(rate, float) else list(rate)
+
+
+def _check_date(value: str) -> str:
+    import datetime
+
+    try:
+        datetime.date.fromisoformat(value)
+    except ValueError:
+        raise ValueError(f"must be a date YYYY-MM-DD (got {value!r})") from None
+    return value
+
+
+def _date_to_text(value: Any) -> Any:
+    import datetime
+
+    return value.isoformat() if isinstance(value, datetime.date) else value
+
+
+# YAML reads 2008-05-20 as a date; the scenario keeps the ISO text.
+LocalDate = Annotated[str, BeforeValidator(_date_to_text), AfterValidator(_check_date)]
+
+
+class TraceDemandConfig(_Strict):
+    """Requests replayed from the traces (``history``) on a local ``date``: every pickup in the
+    network's area becomes a request at its trace time. The simulation clock is seconds since
+    that day's local midnight. Without the traces, ``fallback: model`` draws requests from the
+    learned model (``history.model``) instead; ``fallback: error`` stops."""
+
+    kind: Literal["trace"]
+    date: LocalDate
+    fallback: Literal["model", "error"] = "model"
+    max_snap_m: float = Field(150.0, gt=0, le=5000)
+    max_wait_s: float = Field(900.0, gt=0)
+
+
+class ModelDemandConfig(_Strict):
+    """Poisson requests from the learned model (``history.model``): r_hat per region and slot of
+    the day type of ``date``, destinations from C_hat. The clock is seconds since local midnight."""
+
+    kind: Literal["model"]
+    date: LocalDate
+    max_wait_s: float = Field(900.0, gt=0)
+
+
+def _demand_kind(value: Any) -> str | None:
+    """The demand's kind; a demand without one is Poisson (as before kinds were added)."""
+    if isinstance(value, dict):
+        return value.get("kind", "poisson")
+    return getattr(value, "kind", None)
+
+
+DemandConfig = Annotated[
+    Annotated[PoissonDemandConfig, Tag("poisson")]
+    | Annotated[TraceDemandConfig, Tag("trace")]
+    | Annotated[ModelDemandConfig, Tag("model")],
+    Discriminator(_demand_kind),
+]
+
+
+class BackgroundConfig(_Strict):
+    """Ordinary cars for congestion (SUMO's randomTrips): ``vehicles_per_hour`` at a profile
+    weight of 1, times the hourly ``profile`` (24 weights from local midnight; default a generic
+    weekday shape) and ``scale``. Scale 0 (the default) disables it."""
+
+    scale: float = Field(0.0, ge=0, le=100)
+    vehicles_per_hour: float = Field(2000.0, ge=0)
+    profile: list[Annotated[float, Field(ge=0)]] | None = Field(None, min_length=24, max_length=24)
+    min_distance_m: float = Field(300.0, ge=0)
 
 
 class DispatchConfig(_Strict):
@@ -342,12 +418,13 @@ class Scenario(HistoryScenario):
     network: NetworkConfig
     fleet: FleetConfig
     demand: DemandConfig
+    background: BackgroundConfig = Field(default_factory=BackgroundConfig)
     dispatchers: list[DispatcherConfig] = Field(min_length=1)
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
         n = self.regions.n
-        rate = self.demand.rate_per_region_per_hour
+        rate = getattr(self.demand, "rate_per_region_per_hour", None)
         if isinstance(rate, list) and len(rate) != n:
             raise ValueError(
                 f"demand.rate_per_region_per_hour has {len(rate)} values but there are {n} regions"
@@ -357,6 +434,8 @@ class Scenario(HistoryScenario):
                 f"fleet.per_region has {len(self.fleet.per_region)} values but there are "
                 f"{n} regions"
             )
+        if self.fleet.placement == "trace" and self.demand.kind != "trace":
+            raise ValueError("fleet.placement 'trace' needs demand.kind 'trace'")
         labels = [dispatcher_label(d) for d in self.dispatchers]
         duplicates = sorted({x for x in labels if labels.count(x) > 1})
         if duplicates:
@@ -419,11 +498,19 @@ def _unwrap(annotation: Any) -> type[BaseModel] | None:
     return found.pop() if len(found) == 1 else None
 
 
-# Dispatcher kind -> its model, read off the DispatcherConfig union (one place to add a kind).
-_TAGGED: dict[str, type[BaseModel]] = {
-    typing.get_args(cls.model_fields["kind"].annotation)[0]: cls
-    for cls in typing.get_args(typing.get_args(DispatcherConfig)[0])
-}
+def _kinds(union: Any) -> dict[str, type[BaseModel]]:
+    """Kind -> model of a discriminated union of configs (one place to add a kind)."""
+    out = {}
+    for arg in typing.get_args(typing.get_args(union)[0]):
+        cls = _unwrap(arg)
+        out[typing.get_args(cls.model_fields["kind"].annotation)[0]] = cls
+    return out
+
+
+_DISPATCHER_KINDS = _kinds(DispatcherConfig)
+_DEMAND_KINDS = _kinds(DemandConfig)
+# Union tags appear in error locations; they are not user keys.
+_TAGGED: dict[str, type[BaseModel]] = {**_DISPATCHER_KINDS, **_DEMAND_KINDS}
 
 
 _MESSAGE_REWRITES = [
@@ -446,7 +533,10 @@ def _describe(error: dict[str, Any], model: type[BaseModel] | None = None) -> st
         return f"{where}: unknown key{hint}"
     if kind == "union_tag_invalid":
         tag = error.get("ctx", {}).get("tag", error.get("input"))
-        return f"{where}: unknown dispatcher kind {tag!r}; choose one of: {', '.join(_TAGGED)}"
+        what, kinds = (
+            ("demand", _DEMAND_KINDS) if where == "demand" else ("dispatcher", _DISPATCHER_KINDS)
+        )
+        return f"{where}: unknown {what} kind {tag!r}; choose one of: {', '.join(kinds)}"
     if kind == "missing":
         return f"{where}: required key is missing"
     message = str(error["msg"])
@@ -482,7 +572,7 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
         raise ConfigError(f"--set {text!r}: empty key in the path {key!r}")
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: e.g. an impossible date
         raise ConfigError(f"--set {text!r}: the value is not valid YAML ({exc})") from None
     path: list[str | int] = [int(p) if p.isdigit() else p for p in key.split(".")]
     return path, value
@@ -535,7 +625,7 @@ def read_yaml(path: Path) -> dict[str, Any]:
         mark = exc.problem_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown place"
         raise ConfigError(f"{path}: invalid YAML at {where}: {exc.problem}") from None
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: e.g. an impossible date
         raise ConfigError(f"{path}: invalid YAML ({exc})") from None
     if not isinstance(data, dict):
         kind = "empty" if data is None else f"a {type(data).__name__}"

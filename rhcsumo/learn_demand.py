@@ -24,7 +24,8 @@ import pandas as pd
 from tqdm import tqdm
 
 from rhcsumo import history
-from rhcsumo.config import HistoryScenario
+from rhcsumo.config import SF_CITY_BOX, HistoryScenario
+from rhcsumo.errors import NetworkError
 from rhcsumo.files import write_json, write_parquet
 from rhcsumo.learn import (
     DemandModel,
@@ -51,10 +52,27 @@ class LearnResult:
     trips: pd.DataFrame
 
 
+def default_bbox(scenario: HistoryScenario) -> tuple[float, float, float, float]:
+    """Where lon/lat regions go without ``regions.bbox``: the area of the scenario's network
+    when it has a geo-referenced one (so a run and its learned model agree), else the San
+    Francisco city box."""
+    path = getattr(getattr(scenario, "network", None), "path", None)
+    if path is not None:
+        from rhcsumo.geo import GeoNetwork
+        from rhcsumo.network import load_network
+
+        try:
+            return GeoNetwork(load_network(path)).lonlat_bbox
+        except NetworkError:
+            pass  # not geo-referenced: the traces' own default
+    return SF_CITY_BOX
+
+
 def build_partition(scenario: HistoryScenario, pickups: pd.DataFrame) -> Partition:
     """The scenario's regions in longitude/latitude: grid over bbox, GeoJSON polygons or k-means."""
     regions = scenario.regions
-    lon_min, lat_min, lon_max, lat_max = regions.bbox
+    bbox = list(regions.bbox or default_bbox(scenario))
+    lon_min, lat_min, lon_max, lat_max = bbox
     if regions.kind == "geojson":
         return PolygonPartition.from_geojson(regions.geojson)
     if regions.kind == "kmeans":
@@ -63,7 +81,7 @@ def build_partition(scenario: HistoryScenario, pickups: pd.DataFrame) -> Partiti
             xy,
             regions.kmeans,
             seed=scenario.history.seed,
-            bbox=tuple(regions.bbox),
+            bbox=tuple(bbox),
             scale=(history.KM_PER_DEG_LON, history.KM_PER_DEG_LAT),
         )
     return GridPartition(lon_min, lat_min, lon_max, lat_max, rows=regions.rows, cols=regions.cols)

@@ -6,9 +6,11 @@ placement are pure functions that never need a running SUMO.
 
 from __future__ import annotations
 
+import functools
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,19 +42,31 @@ class RoadNetwork:
         return GridPartition(*self.bbox, rows=rows, cols=cols)
 
 
-def load_network(path: Path) -> RoadNetwork:
-    """Read a SUMO network and keep the non-internal edges that allow vClass taxi."""
+@functools.lru_cache(maxsize=2)
+def _read_net(path: str) -> Any:
     ensure_sumo_home()
     import sumolib
-    from sumolib.geomhelper import positionAtShapeOffset
 
+    try:
+        return sumolib.net.readNet(path, withInternal=False)
+    except Exception as exc:  # sumolib raises bare xml/SAX errors on malformed files
+        raise NetworkError(f"{path}: cannot read the SUMO network ({exc})") from None
+
+
+def read_sumolib_net(path: Path) -> Any:
+    """The sumolib network of a file, read once per process (about 0.9 s for sf-north)."""
     path = Path(path)
     if not path.is_file():
         raise NetworkError(f"network file not found: {path}")
-    try:
-        net = sumolib.net.readNet(str(path), withInternal=False)
-    except Exception as exc:  # sumolib raises bare xml/SAX errors on malformed files
-        raise NetworkError(f"{path}: cannot read the SUMO network ({exc})") from None
+    return _read_net(str(path.resolve()))
+
+
+def load_network(path: Path) -> RoadNetwork:
+    """Read a SUMO network and keep the non-internal edges that allow vClass taxi."""
+    from sumolib.geomhelper import positionAtShapeOffset
+
+    path = Path(path)
+    net = read_sumolib_net(path)
     ids: list[str] = []
     lengths: list[float] = []
     mids: list[tuple[float, float]] = []

@@ -18,7 +18,7 @@ import os
 import resource
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -30,7 +30,7 @@ import yaml
 from rhcsumo.config import Scenario, dispatcher_label
 from rhcsumo.demand import initial_taxi_edges, poisson_requests
 from rhcsumo.dispatch import Dispatcher, OpenRequest, make_dispatcher
-from rhcsumo.errors import ConfigError, RhcsumoError
+from rhcsumo.errors import ConfigError, RhcsumoError, TraceError
 from rhcsumo.files import write_json, write_parquet
 from rhcsumo.manifest import build_manifest
 from rhcsumo.metrics import (
@@ -42,7 +42,7 @@ from rhcsumo.metrics import (
     wait_statistics,
 )
 from rhcsumo.network import RoadNetwork, edges_by_region, load_network
-from rhcsumo.regions import GridPartition
+from rhcsumo.regions import Partition
 from rhcsumo.sim import FleetSnapshot, SumoAdapter, parse_tripinfo, sumo_command, write_fleet_routes
 from rhcsumo.states import UNASSIGNED, TaxiState
 from rhcsumo.tracking import RequestTracker
@@ -63,25 +63,28 @@ class RunInputs:
     """Everything a run needs before SUMO starts; identical for every dispatcher of a scenario."""
 
     network: RoadNetwork
-    partition: GridPartition
+    partition: Partition  # regions of network x-y points
     requests: pd.DataFrame
     taxi_ids: list[str]
     start_edges: list[str]
+    depart_s: list[float]
+    demand_source: str = "poisson"
+    counts: dict[str, int] = field(default_factory=dict)
 
 
 def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
     """Network, regions, requests and fleet placement, drawn from the scenario's seed (pure)."""
+    network = load_network(network_file)
+    if scenario.demand.kind != "poisson":
+        return _geo_inputs(scenario, network)
     if scenario.regions.kind != "grid":
         raise ConfigError(
-            f"regions.{scenario.regions.kind} partitions the historical traces (learn-demand); "
-            "a SUMO run splits the network with regions.grid only"
+            f"regions.{scenario.regions.kind} needs a geo-referenced network and demand.kind "
+            "trace or model; Poisson demand splits the network with regions.grid"
         )
-    network = load_network(network_file)
     partition = network.partition(scenario.regions.rows, scenario.regions.cols)
     region_edges = edges_by_region(network, partition)
-    empty = [j for j, edges in enumerate(region_edges) if edges.size == 0]
-    if empty:
-        log.warning("regions without any taxi-usable edge: %s", ", ".join(map(str, empty)))
+    _warn_empty(region_edges)
     seed = scenario.simulation.seed
     demand = scenario.demand
     requests = poisson_requests(
@@ -96,21 +99,148 @@ def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
         demand.destination,
         demand.min_trip_distance_m,
     )
+    return _with_placed_fleet(scenario, network, partition, region_edges, requests, "poisson", {})
+
+
+def _warn_empty(region_edges: list[np.ndarray]) -> None:
+    empty = [j for j, edges in enumerate(region_edges) if edges.size == 0]
+    if empty:
+        log.warning(
+            "regions without any taxi-usable edge (no taxi or request will be there): %s",
+            ", ".join(map(str, empty)),
+        )
+
+
+def _with_placed_fleet(
+    scenario: Scenario,
+    network: RoadNetwork,
+    partition: Partition,
+    region_edges: list[np.ndarray],
+    requests: pd.DataFrame,
+    source: str,
+    counts: dict[str, int],
+) -> RunInputs:
+    """A fleet of ``fleet.size`` taxis placed uniformly or per region, all departing at begin."""
     fleet = scenario.fleet
+    placement = "uniform" if fleet.placement == "trace" else fleet.placement
     start = initial_taxi_edges(
-        np.random.default_rng([seed, SEED_STREAM_FLEET]),
+        np.random.default_rng([scenario.simulation.seed, SEED_STREAM_FLEET]),
         region_edges,
         fleet.size,
-        fleet.placement,
+        placement,
         fleet.per_region,
     )
-    taxi_ids = [f"taxi{i:04d}" for i in range(fleet.size)]
     return RunInputs(
         network=network,
         partition=partition,
         requests=requests,
-        taxi_ids=taxi_ids,
+        taxi_ids=[f"taxi{i:04d}" for i in range(fleet.size)],
         start_edges=[network.edge_ids[e] for e in start],
+        depart_s=[float(scenario.simulation.begin_s)] * fleet.size,
+        demand_source=source,
+        counts=counts,
+    )
+
+
+def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
+    """Trace-driven (or learned-model) requests and fleet on a geo-referenced network."""
+    from rhcsumo import history
+    from rhcsumo.geo import GeoNetwork, XYRegions
+    from rhcsumo.learn import DemandModel
+    from rhcsumo.learn_demand import build_partition
+    from rhcsumo.trace_demand import model_requests, trace_fleet, trace_requests
+    from rhcsumo.traces import load_traces
+
+    demand, cfg, sim = scenario.demand, scenario.history, scenario.simulation
+    geo = GeoNetwork(network)
+    traces = None
+    if demand.kind == "trace":
+        try:
+            traces = load_traces(
+                cfg.traces, taxis=cfg.taxis, area=tuple(cfg.area), cache_dir=cfg.cache_dir
+            )
+        except TraceError as exc:
+            if demand.fallback == "error":
+                raise
+            log.warning(
+                "traces unavailable (%s); drawing requests from the learned model %s instead "
+                "(demand.fallback: model)",
+                exc,
+                scenario.model_path,
+            )
+    # the regions cover the network's area unless the scenario gives a box (as learn-demand)
+    bbox = list(scenario.regions.bbox or geo.lonlat_bbox)
+    regions_scenario = scenario.model_copy(
+        update={"regions": scenario.regions.model_copy(update={"bbox": bbox})}
+    )
+    if traces is not None:
+        records = traces.records
+        trips = history.trips(records, cfg.gap_s)
+        events = history.events(records)
+        pickups = events[events["kind"] == "pickup"]
+        lonlat = build_partition(regions_scenario, pickups)
+        edge_region = geo.edge_regions(lonlat)
+        window = trace_requests(
+            trips, geo, edge_region, demand.date, sim.begin_s, sim.end_s, demand.max_snap_m
+        )
+        source = "trace"
+    else:
+        model = DemandModel.load(scenario.model_path)
+        lonlat = model.regions()
+        if scenario.regions.kind != "kmeans":
+            wanted = build_partition(regions_scenario, pickups=None).to_dict()
+            if wanted != model.partition:
+                raise ConfigError(
+                    f"{scenario.model_path}: the demand model was learned on other regions "
+                    f"({model.partition}) than the scenario's ({wanted}); learn it again with "
+                    "python -m rhcsumo learn-demand on this scenario"
+                )
+        edge_region = geo.edge_regions(lonlat)
+        window = model_requests(
+            np.random.default_rng([sim.seed, SEED_STREAM_DEMAND]),
+            model,
+            geo,
+            edge_region,
+            demand.date,
+            sim.begin_s,
+            sim.end_s,
+        )
+        source = "model"
+    requests = window.requests
+    outside = (requests["origin_region"] < 0).to_numpy()
+    counts = {**window.counts, "requests_outside_regions": int(outside.sum())}
+    requests = requests[~outside].reset_index(drop=True)
+    requests["request_id"] = [f"r{i:06d}" for i in range(len(requests))]
+    partition = XYRegions(geo, lonlat)
+    region_edges = [np.flatnonzero(edge_region == j) for j in range(lonlat.n)]
+    _warn_empty(region_edges)
+    if traces is None or scenario.fleet.placement != "trace":
+        if scenario.fleet.placement == "trace":
+            log.warning("no traces for the fleet: %d taxis placed uniformly", scenario.fleet.size)
+        return _with_placed_fleet(
+            scenario, network, partition, region_edges, requests, source, counts
+        )
+    fleet = trace_fleet(
+        traces.records,
+        events,
+        geo,
+        demand.date,
+        sim.begin_s,
+        sim.end_s,
+        cfg.gap_s,
+        demand.max_snap_m,
+    )
+    counts.update(fleet.counts)
+    taxis = fleet.taxis
+    return RunInputs(
+        network=network,
+        partition=partition,
+        requests=requests,
+        taxi_ids=[f"taxi{i:04d}" for i in range(len(taxis))],
+        start_edges=[network.edge_ids[e] for e in taxis["edge"]],
+        depart_s=taxis["depart_s"].astype(float).tolist(),
+        demand_source=source,
+        counts=counts,
     )
 
 
@@ -245,7 +375,7 @@ class Controller:
     def _record_slot(self, fleet: FleetSnapshot) -> None:
         vacant = fleet.state == TaxiState.VACANT
         region = self.inputs.partition.region_of(fleet.xy[vacant])
-        counts = np.bincount(region, minlength=self.inputs.partition.n)
+        counts = np.bincount(region[region >= 0], minlength=self.inputs.partition.n)
         self.slot_starts.append(
             self.scenario.simulation.begin_s
             + len(self.slot_starts) * self.scenario.dispatch.period_s
@@ -335,6 +465,14 @@ class Controller:
         }
 
 
+def _mean_speed(vehicles: list[dict[str, Any]]) -> float:
+    """Space-mean speed of vehicles from tripinfo: their distance over their moving time."""
+    return space_mean_speed(
+        np.array([v["route_length_m"] for v in vehicles]),
+        np.array([v["duration_s"] - v["stop_time_s"] for v in vehicles]),
+    )
+
+
 def summarize(
     tables: dict[str, pd.DataFrame],
     tripinfo: dict[str, Any],
@@ -351,6 +489,7 @@ def summarize(
     vehicles = tripinfo["vehicles"]
     taxi_set = set(taxis["taxi_id"])
     background = [v for k, v in vehicles.items() if k not in taxi_set]
+    taxi_vehicles = [v for k, v in vehicles.items() if k in taxi_set]
     all_vehicles = list(vehicles.values())
     km = {
         key: float(taxis[key].sum())
@@ -376,11 +515,15 @@ def summarize(
         "mismatch_slots": int(np.isfinite(mismatch).sum()),
         "vehicles_total": len(all_vehicles),
         "background_vehicles": len(background),
-        "mean_speed_mps": space_mean_speed(
-            np.array([v["route_length_m"] for v in all_vehicles]),
-            np.array([v["duration_s"] - v["stop_time_s"] for v in all_vehicles]),
-        ),
+        "mean_speed_mps": _mean_speed(all_vehicles),
         "time_loss_total_h": float(sum(v["time_loss_s"] for v in all_vehicles)) / 3600,
+        "taxi_mean_speed_mps": _mean_speed(taxi_vehicles),
+        "taxi_time_loss_h": float(sum(v["time_loss_s"] for v in taxi_vehicles)) / 3600,
+        "background_mean_speed_mps": _mean_speed(background),
+        "background_time_loss_h": float(sum(v["time_loss_s"] for v in background)) / 3600,
+        "background_time_loss_per_vehicle_s": float(np.mean([v["time_loss_s"] for v in background]))
+        if background
+        else float("nan"),
         "teleports": teleports,
         "orders_refused": orders_refused,
     }
@@ -440,15 +583,18 @@ def run_dispatcher(
                 fleet_file,
                 inputs.taxi_ids,
                 inputs.start_edges,
-                scenario.simulation.begin_s,
+                inputs.depart_s,
                 fleet.person_capacity,
                 fleet.pickup_duration_s,
                 fleet.dropoff_duration_s,
             )
             sim_cfg = scenario.simulation
+            background = _background_routes(scenario, network_file, run_dir)
+            summary["background_vehicles_planned"] = background.vehicles if background else 0
+            summary["background_trips_dropped"] = background.dropped if background else 0
             command = sumo_command(
                 network_file,
-                [fleet_file],
+                [fleet_file, *([background.path] if background else [])],
                 sim_cfg.seed,
                 sim_cfg.begin_s,
                 sim_cfg.end_s,
@@ -492,6 +638,32 @@ def run_dispatcher(
     return summary
 
 
+def _background_routes(scenario: Scenario, network_file: Path, run_dir: Path) -> Any:
+    """The run's background cars (None when ``background.scale`` is 0), from the seed."""
+    from rhcsumo.background import WEEKDAY_PROFILE, write_background_routes
+
+    cfg, sim = scenario.background, scenario.simulation
+    routes = write_background_routes(
+        network_file,
+        run_dir,
+        sim.begin_s,
+        sim.end_s,
+        cfg.vehicles_per_hour,
+        cfg.profile or WEEKDAY_PROFILE,
+        cfg.scale,
+        sim.seed,
+        cfg.min_distance_m,
+    )
+    if routes is not None:
+        log.info(
+            "background: %d cars (%d trips could not be routed) in %.1f s",
+            routes.vehicles,
+            routes.dropped,
+            routes.elapsed_s,
+        )
+    return routes
+
+
 def _redirect_console(path: Path) -> None:
     """Point file descriptors 1 and 2 of this process at ``path`` (SUMO prints there directly)."""
     import sys
@@ -530,4 +702,6 @@ def _finish(
             controller.orders_refused,
         )
     )
+    out["demand_source"] = controller.inputs.demand_source
+    out.update({f"inputs_{key}": value for key, value in controller.inputs.counts.items()})
     return out

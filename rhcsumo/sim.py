@@ -60,16 +60,18 @@ def write_fleet_routes(
     path: Path,
     taxi_ids: list[str],
     start_edges: list[str],
-    depart_s: float,
+    depart_s: float | list[float],
     person_capacity: int,
     pickup_duration_s: float,
     dropoff_duration_s: float,
 ) -> None:
-    """Write the taxi vType and one vehicle per taxi, departing at ``depart_s`` on its start edge.
+    """Write the taxi vType and one vehicle per taxi, departing at ``depart_s`` (one time for all,
+    or one per taxi) on its start edge, in order of departure as SUMO requires.
 
     Each taxi's route is its start edge only; with idle algorithm ``stop`` it parks there until it
     gets an order.
     """
+    departs = [depart_s] * len(taxi_ids) if isinstance(depart_s, float | int) else list(depart_s)
     lines = [
         "<routes>",
         f'  <vType id="{TAXI_TYPE}" vClass="taxi" personCapacity="{person_capacity}">',
@@ -79,10 +81,12 @@ def write_fleet_routes(
         f'    <param key="device.taxi.dropOffDuration" value="{dropoff_duration_s:g}"/>',
         "  </vType>",
     ]
-    for taxi, edge in zip(taxi_ids, start_edges, strict=True):
+    order = sorted(range(len(taxi_ids)), key=lambda i: departs[i])
+    for i in order:
+        taxi, edge, depart = taxi_ids[i], start_edges[i], departs[i]
         lines.append(
-            f'  <vehicle id={quoteattr(taxi)} type="{TAXI_TYPE}" depart="{depart_s:g}" '
-            f'departPos="base"><route edges={quoteattr(edge)}/></vehicle>'
+            f'  <vehicle id={quoteattr(taxi)} type="{TAXI_TYPE}" depart="{depart:.2f}" '
+            f'departPos="base" departSpeed="0"><route edges={quoteattr(edge)}/></vehicle>'
         )
     lines.append("</routes>")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 
 def ensure_sumo_home() -> Path:
-    """Set SUMO_HOME (and PROJ_DATA for netconvert) from the installed wheel; return SUMO_HOME.
+    """Set SUMO_HOME (and PROJ_DATA, PROJ_LIB for proj.db) from the installed wheel; return it.
 
     An existing SUMO_HOME that points at a real folder is respected, so a user's own SUMO build
     wins over the wheel.
@@ -23,6 +23,7 @@ def ensure_sumo_home() -> Path:
     proj = home / "data" / "proj"
     if proj.is_dir():
         os.environ.setdefault("PROJ_DATA", str(proj))
+        os.environ.setdefault("PROJ_LIB", str(proj))  # the PROJ 6 that the wheel links reads this
     return home
 
 

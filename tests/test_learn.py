@@ -301,7 +301,7 @@ def test_a_sumo_run_refuses_trace_only_regions(tmp_path: Path):
 
     scenario = load_scenario(write_scenario(tmp_path, MINIMAL), ["regions={kmeans: 4}"])
     assert scenario.regions.kind == "kmeans" and scenario.regions.n == 4
-    with pytest.raises(ConfigError, match=r"a SUMO run splits the network with regions\.grid only"):
+    with pytest.raises(ConfigError, match=r"needs a geo-referenced network"):
         prepare_inputs(scenario, GRID_NET)
 
 

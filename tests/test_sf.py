@@ -1,0 +1,189 @@
+"""San Francisco on real streets: geography of sf-north, trace-driven and model requests and fleet,
+the fallback without traces, and a short run of the sf-north scenario."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rhcsumo.config import DEFAULT_TRACES, Scenario, load_scenario
+from rhcsumo.errors import ConfigError, TraceError
+from rhcsumo.regions import GridPartition
+from tests.conftest import ROOT, run_cli
+
+SF_NET = ROOT / "networks" / "sf-north" / "sf-north.net.xml.gz"
+SHORT = ROOT / "scenarios" / "sf-north-short.yaml"
+MODEL = ROOT / "models" / "sf-north-4x4-demand.npz"
+needs_traces = pytest.mark.skipif(not DEFAULT_TRACES.is_dir(), reason="no cabspotting traces")
+
+# Known places (lon, lat) of northern San Francisco
+PLACES = {
+    "Union Square": (-122.4075, 37.7880),
+    "Coit Tower": (-122.4058, 37.8024),
+    "Palace of Fine Arts": (-122.4484, 37.8029),
+    "the Bay off Pier 39": (-122.3950, 37.8100),  # water: the nearest road is 885 m away
+}
+
+
+@pytest.fixture(scope="module")
+def geo():
+    from rhcsumo.geo import GeoNetwork
+    from rhcsumo.network import load_network
+
+    return GeoNetwork(load_network(SF_NET))
+
+
+def test_projection_area_and_snapping_on_known_places(geo):
+    lon_min, lat_min, lon_max, lat_max = geo.lonlat_bbox
+    # the area covers the OSM extract's bounds (and the whole ways that cross them)
+    assert lon_min <= -122.4850 and lon_max >= -122.3942 and lat_min <= 37.7805
+    assert lat_max >= 37.8110
+    lonlat = np.array(list(PLACES.values()))
+    xy = geo.to_xy(lonlat)
+    assert np.abs(geo.to_lonlat(xy) - lonlat).max() < 1e-7
+    # Union Square is east of the Palace of Fine Arts by about 3.7 km, Coit Tower 1.6 km north
+    assert xy[0, 0] - xy[2, 0] == pytest.approx(3.6e3, rel=0.05)
+    assert xy[1, 1] - xy[0, 1] == pytest.approx(1.6e3, rel=0.05)
+    snapped = geo.snap(xy, max_snap_m=150)
+    assert (snapped.edge[:3] >= 0).all() and (snapped.distance_m[:3] < 150).all()
+    assert snapped.edge[3] == -1  # in the water: not in the network's area
+    lengths = geo.network.edge_length_m[snapped.edge[:3]]
+    assert ((snapped.pos_m[:3] >= 1) & (snapped.pos_m[:3] <= lengths - 1)).all()
+    # a point on an edge's midpoint snaps to that edge
+    mid = geo.network.edge_mid_xy[[10, 2000, 4000]]
+    assert geo.snap(mid, 150).edge.tolist() == [10, 2000, 4000]
+    # a point outside goes to the nearest boundary edge
+    far = geo.to_xy(np.array([[-122.45, 37.70]]))  # 8 km south of the network
+    edge = geo.nearest_midpoint_edge(far)[0]
+    assert geo.network.edge_mid_xy[edge, 1] < geo.network.edge_mid_xy[:, 1].min() + 300
+
+
+def test_regions_of_edges_and_of_places(geo):
+    grid = GridPartition(*geo.lonlat_bbox, rows=4, cols=4)
+    regions = geo.edge_regions(grid)
+    assert (regions >= 0).all()  # every edge in some region
+    counts = np.bincount(regions, minlength=16)
+    assert (counts > 0).all() and counts.sum() == geo.network.n_edges
+    # Coit Tower: north-east (row 3, col 3); Palace of Fine Arts: north-west (row 3, col 1)
+    at = grid.region_of(np.array([PLACES["Coit Tower"], PLACES["Palace of Fine Arts"]]))
+    assert at.tolist() == [15, 13]
+    from rhcsumo.geo import XYRegions
+
+    view = XYRegions(geo, grid)
+    assert view.region_of(geo.to_xy(np.array([PLACES["Coit Tower"]]))).tolist() == [15]
+
+
+@needs_traces
+def test_trace_requests_and_fleet_of_a_window(geo):
+    from rhcsumo import history
+    from rhcsumo.trace_demand import trace_fleet, trace_requests
+    from rhcsumo.traces import load_traces
+
+    records = load_traces(DEFAULT_TRACES).records
+    trips, events = history.trips(records), history.events(records)
+    grid = GridPartition(*geo.lonlat_bbox, rows=4, cols=4)
+    edge_region = geo.edge_regions(grid)
+    begin, end = 61200, 62100
+    window = trace_requests(trips, geo, edge_region, "2008-05-20", begin, end, 150)
+    c, req = window.counts, window.requests
+    assert c["requests"] == len(req) > 100
+    assert (
+        c["trace_pickups_in_window"]
+        == c["requests"] + c["pickups_outside_network"] + c["same_edge_dropped"]
+    )
+    assert req["time_s"].is_monotonic_increasing
+    assert req["time_s"].between(begin, end, inclusive="left").all()
+    assert (req["origin_edge"] != req["destination_edge"]).all()
+    assert int(req["dropoff_outside"].sum()) == c["dropoffs_outside_network"] > 0
+    assert (req["origin_region"] == edge_region[[geo._index[e] for e in req["origin_edge"]]]).all()
+
+    fleet = trace_fleet(records, events, geo, "2008-05-20", begin, end, 600, 150)
+    taxis, fc = fleet.taxis, fleet.counts
+    assert fc["fleet"] == len(taxis) > 100
+    vacant = ~taxis["occupied_at_start"]
+    assert (taxis.loc[vacant, "depart_s"] == begin).all()
+    occupied = taxis.loc[~vacant, "depart_s"]
+    assert ((occupied > begin) & (occupied < end)).all()
+    assert fc["taxis_in_area_at_start"] == fc["fleet"] + fc["occupied_without_dropoff_in_window"]
+    assert taxis["trace_taxi"].is_unique
+
+
+def test_model_requests_follow_r_hat(geo):
+    from rhcsumo.learn import DemandModel
+    from rhcsumo.trace_demand import model_requests
+
+    model = DemandModel.load(MODEL)
+    edge_region = geo.edge_regions(model.regions())
+    begin, end = 61200, 64800  # one hour, 17:00-18:00 on a Tuesday (weekday)
+    draws = [
+        model_requests(np.random.default_rng(s), model, geo, edge_region, "2008-05-20", begin, end)
+        for s in range(3)
+    ]
+    expected = np.nansum(model.r_mean[0, 17])
+    for window in draws:
+        n = len(window.requests) + window.counts["same_edge_dropped"]
+        assert abs(n - expected) < 4 * np.sqrt(expected)  # Poisson, 4 sigma
+        assert (window.requests["origin_edge"] != window.requests["destination_edge"]).all()
+    again = model_requests(
+        np.random.default_rng(0), model, geo, edge_region, "2008-05-20", begin, end
+    )
+    assert again.requests.equals(draws[0].requests)
+    # the busiest region of the model at 17:00 is the busiest origin of the draws
+    origins = np.bincount(draws[0].requests["origin_region"], minlength=model.n)
+    assert int(np.argmax(origins)) == int(np.nanargmax(model.r_mean[0, 17]))
+
+
+# ----------------------------------------------------------------------------- scenario level
+
+
+def test_scenario_round_trip_keeps_the_regions():
+    # a run process re-validates the resolved scenario: defaults must stay defaults
+    scenario = load_scenario(SHORT)
+    again = Scenario.model_validate(scenario.resolved())
+    assert again.regions == scenario.regions and again.regions.bbox is None
+    kmeans = load_scenario(SHORT, ["regions={kmeans: 5}"])
+    assert Scenario.model_validate(kmeans.resolved()).regions.kind == "kmeans"
+
+
+def test_fallback_rules_without_traces(tmp_path: Path):
+    from rhcsumo.runner import prepare_inputs
+
+    missing = [f"history.traces={tmp_path / 'none'}"]
+    with pytest.raises(TraceError, match="trace folder not found"):
+        prepare_inputs(load_scenario(SHORT, [*missing, "demand.fallback=error"]), SF_NET)
+    inputs = prepare_inputs(load_scenario(SHORT, missing), SF_NET)
+    assert inputs.demand_source == "model" and len(inputs.taxi_ids) == 150
+    assert len(inputs.requests) > 50 and inputs.partition.n == 16
+    with pytest.raises(ConfigError, match="learned on other regions"):
+        prepare_inputs(load_scenario(SHORT, [*missing, "regions.grid=[3, 3]"]), SF_NET)
+
+
+def test_short_sf_run_serves_requests_with_background_traffic(tmp_path: Path):
+    done = run_cli("run", str(SHORT), "--no-progress", "--set", f"output.folder={tmp_path}")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "background cars" in done.stdout and "demand from" in done.stdout
+    runs = sorted(tmp_path.glob("sf-north-short/*/*/summary.json"))
+    assert [p.parent.name for p in runs] == ["none", "sumo-greedy"]
+    for path in runs:
+        s = json.loads(path.read_text())
+        assert s["status"] == "completed"
+        assert s["demand_source"] == ("trace" if DEFAULT_TRACES.is_dir() else "model")
+        assert s["requests_served"] > 0.5 * s["requests_total"] > 40
+        assert s["idle_km"] > 10 and s["occupied_km"] > 50
+        assert s["background_vehicles"] > 100
+        assert 1 < s["background_mean_speed_mps"] < 20 and 1 < s["taxi_mean_speed_mps"] < 20
+        for key in (
+            "wait_mean_s",
+            "wait_p95_s",
+            "mismatch_mean",
+            "time_loss_total_h",
+            "teleports",
+            "wall_time_s",
+            "real_time_factor",
+            "vacant_km",
+            "to_pickup_km",
+        ):
+            assert key in s and s[key] is not None, key
