@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rhcsumo.errors import NetworkError
+from rhcsumo.netbuild import lonlat_bbox
 from rhcsumo.network import RoadNetwork, read_sumolib_net
 from rhcsumo.regions import Partition
 
@@ -43,12 +44,8 @@ class GeoNetwork:
                 "projParameter); build it from OpenStreetMap with build-network"
             )
         self._index = {edge: i for i, edge in enumerate(network.edge_ids)}
-        (xmin, ymin), (xmax, ymax) = self._net.getBBoxXY()
-        corners = self.to_lonlat(np.array([[xmin, ymin], [xmin, ymax], [xmax, ymin], [xmax, ymax]]))
-        lon_min, lat_min = corners.min(axis=0)
-        lon_max, lat_max = corners.max(axis=0)
-        # the lon/lat box around the network's x-y bounding box (its roads)
-        self.lonlat_bbox = (float(lon_min), float(lat_min), float(lon_max), float(lat_max))
+        # the lon/lat box around the network's junctions and edge shapes (as build-network reports)
+        self.lonlat_bbox = lonlat_bbox(self._net)
 
     # ------------------------------------------------------------------ projection
     def to_xy(self, lonlat: np.ndarray) -> np.ndarray:

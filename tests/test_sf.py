@@ -38,9 +38,10 @@ def geo():
 
 def test_projection_area_and_snapping_on_known_places(geo):
     lon_min, lat_min, lon_max, lat_max = geo.lonlat_bbox
-    # the area covers the OSM extract's bounds (and the whole ways that cross them)
-    assert lon_min <= -122.4850 and lon_max >= -122.3942 and lat_min <= 37.7805
-    assert lat_max >= 37.8110
+    # the area covers the OSM extract's bounds to within 15 m (its roads end at the shore), and
+    # the whole ways that cross them to the south and west
+    assert lon_min < -122.4850 - 0.005 and lat_min < 37.7805 - 0.005
+    assert lon_max > -122.3942 - 0.0002 and lat_max > 37.8110 - 0.0002
     lonlat = np.array(list(PLACES.values()))
     xy = geo.to_xy(lonlat)
     assert np.abs(geo.to_lonlat(xy) - lonlat).max() < 1e-7
