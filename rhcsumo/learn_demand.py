@@ -64,7 +64,7 @@ def default_bbox(scenario: HistoryScenario) -> tuple[float, float, float, float]
         try:
             return GeoNetwork(load_network(path)).lonlat_bbox
         except NetworkError:
-            pass  # not geo-referenced: the traces' own default
+            return SF_CITY_BOX  # not geo-referenced: the traces' own default
     return SF_CITY_BOX
 
 
