@@ -22,7 +22,7 @@ from tqdm import tqdm
 from rhcsumo.config import Scenario, dispatcher_label
 from rhcsumo.errors import RhcsumoError
 from rhcsumo.network import generate_grid
-from rhcsumo.plots import plot_comparison
+from rhcsumo.plots import plot_comparison, plot_dispatch_figures
 
 # Rows of the comparison table: (summary key, label, format).
 COMPARISON_ROWS: list[tuple[str, str, str]] = [
@@ -160,6 +160,7 @@ def run_scenario(scenario: Scenario, jobs: int = 1, show_progress: bool = True) 
     table.to_csv(folder / "comparison.csv")
     (folder / "comparison.md").write_text(comparison_markdown(summaries) + "\n", encoding="utf-8")
     plot_comparison(folder, labels)
+    plot_dispatch_figures(folder, labels)
     return BatchResult(folder=folder, summaries=summaries)
 
 

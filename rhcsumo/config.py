@@ -326,12 +326,48 @@ class SumoGreedyDispatcherConfig(_Strict):
     routing_algorithm: Literal["dijkstra", "astar", "CH", "CHWrapper"] = "dijkstra"
 
 
-DispatcherConfig = Annotated[
-    NoneDispatcherConfig | SumoGreedyDispatcherConfig, Field(discriminator="kind")
-]
+RHC_KINDS = ("rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust")
 
 
-def dispatcher_label(cfg: NoneDispatcherConfig | SumoGreedyDispatcherConfig) -> str:
+class RhcDispatcherConfig(_Strict):
+    """The paper's receding-horizon dispatch (Algorithm 1) every ``dispatch.period_s`` (t2).
+
+    - ``rhc``: positions read from SUMO (real-time GPS) every t2;
+    - ``rhc-no-realtime``: positions predicted from the previous plan and C_hat instead;
+    - ``rhc-oracle``: the day's true mobility matrices from the traces instead of C_hat;
+    - ``rhc-robust``: demand as the bootstrap interval r_hat +- sqrt(V_hat) (Theorem 1).
+
+    ``horizon_steps`` is T, ``alpha_m`` the distance a taxi may be sent per step, and
+    ``beta_per_km`` the weight of idle distance against the mismatch J_E.
+    """
+
+    kind: Literal["rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust"]
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+$")
+    horizon_steps: int = Field(2, ge=1, le=24)
+    alpha_m: float = Field(3000.0, gt=0)
+    beta_per_km: float = Field(0.005, ge=0)
+    solver: Literal["clarabel", "highs"] = "clarabel"
+    match_across_regions: bool = True
+
+
+class HistoricalDispatcherConfig(_Strict):
+    """``historical``: no simulation; what the traces themselves show for the run's window and
+    fleet (the paper's "no dispatch" reference): their idle km and supply-demand mismatch."""
+
+    kind: Literal["historical"]
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+$")
+
+
+AnyDispatcherConfig = (
+    NoneDispatcherConfig
+    | SumoGreedyDispatcherConfig
+    | RhcDispatcherConfig
+    | HistoricalDispatcherConfig
+)
+DispatcherConfig = Annotated[AnyDispatcherConfig, Field(discriminator="kind")]
+
+
+def dispatcher_label(cfg: AnyDispatcherConfig) -> str:
     return cfg.name or cfg.kind
 
 
@@ -434,6 +470,8 @@ class Scenario(HistoryScenario):
                 f"fleet.per_region has {len(self.fleet.per_region)} values but there are "
                 f"{n} regions"
             )
+        if any(d.kind == "historical" for d in self.dispatchers) and self.demand.kind != "trace":
+            raise ValueError("the historical dispatcher needs demand.kind 'trace'")
         if self.fleet.placement == "trace" and self.demand.kind != "trace":
             raise ValueError("fleet.placement 'trace' needs demand.kind 'trace'")
         labels = [dispatcher_label(d) for d in self.dispatchers]
@@ -503,7 +541,8 @@ def _kinds(union: Any) -> dict[str, type[BaseModel]]:
     out = {}
     for arg in typing.get_args(typing.get_args(union)[0]):
         cls = _unwrap(arg)
-        out[typing.get_args(cls.model_fields["kind"].annotation)[0]] = cls
+        for kind in typing.get_args(cls.model_fields["kind"].annotation):
+            out[kind] = cls
     return out
 
 

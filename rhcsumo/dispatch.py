@@ -9,16 +9,19 @@ an option of the simulator, not Python code).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from rhcsumo.config import (
-    DispatchConfig,
+    AnyDispatcherConfig,
     NoneDispatcherConfig,
+    RhcDispatcherConfig,
+    Scenario,
     SumoGreedyDispatcherConfig,
     dispatcher_label,
 )
+from rhcsumo.errors import ConfigError
 from rhcsumo.matching import nearest_vacant
 from rhcsumo.sim import FleetSnapshot
 from rhcsumo.states import TaxiState
@@ -101,14 +104,40 @@ class SumoGreedyDispatcher:
         return Orders()
 
 
-def make_dispatcher(
-    cfg: NoneDispatcherConfig | SumoGreedyDispatcherConfig, dispatch: DispatchConfig
-) -> Dispatcher:
+def make_dispatcher(cfg: AnyDispatcherConfig, scenario: Scenario, inputs: Any) -> Dispatcher:
+    """The dispatcher of a config, for a run's prepared inputs (:class:`runner.RunInputs`)."""
     label = dispatcher_label(cfg)
+    dispatch = scenario.dispatch
     if isinstance(cfg, NoneDispatcherConfig):
         return NearestVacantDispatcher(label)
     if isinstance(cfg, SumoGreedyDispatcherConfig):
         return SumoGreedyDispatcher(
             label, cfg.algorithm, cfg.routing_algorithm, dispatch.matching_period_s
         )
+    if isinstance(cfg, RhcDispatcherConfig):
+        from rhcsumo.rhc_dispatch import FleetGeometry, RhcDispatcher
+
+        net = inputs.network
+        index = {edge: i for i, edge in enumerate(net.edge_ids)}
+        geometry = FleetGeometry(
+            partition=inputs.partition,
+            region_edges=inputs.region_edges,
+            edge_ids=net.edge_ids,
+            edge_xy=net.edge_mid_xy,
+            edge_length_m=net.edge_length_m,
+            start_xy=net.edge_mid_xy[[index[e] for e in inputs.start_edges]],
+        )
+        try:
+            return RhcDispatcher(
+                label,
+                cfg,
+                dispatch.period_s,
+                scenario.simulation.begin_s,
+                inputs.forecast,
+                geometry,
+                scenario.simulation.seed,
+                inputs.true_C,
+            )
+        except ValueError as exc:
+            raise ConfigError(f"dispatcher {label}: {exc}") from None
     raise TypeError(f"no dispatcher for {type(cfg).__name__}")

@@ -137,3 +137,128 @@ def plot_idle_by_hour(by_hour: pd.DataFrame, path: Path) -> Path:
         ax.legend(fontsize="small")
     fig.savefig(path, dpi=110)
     return path
+
+
+def plot_idle_per_hour(series: dict[str, pd.Series], path: Path) -> Path | None:
+    """Idle (vacant) km per local hour, one bar per method in each hour's group (the paper's idle
+    distance comparison). ``series`` maps a method's label to its idle km indexed by local hour
+    (e.g. :class:`rhcsumo.historical_window.HistoricalWindow`'s ``idle_by_hour``). Hours missing
+    from a method draw no bar. None if there is nothing to draw."""
+    series = {label: s.dropna() for label, s in series.items() if not s.dropna().empty}
+    if not series:
+        return None
+    hours = sorted({int(h) for s in series.values() for h in s.index})
+    x = np.arange(len(hours))
+    width = 0.8 / len(series)
+    fig = Figure(figsize=(max(6.0, 1.2 + 1.1 * len(hours) * max(1, len(series) / 2)), 4.5))
+    fig.set_layout_engine("constrained")
+    ax = fig.subplots()
+    for k, (label, s) in enumerate(series.items()):
+        values = s.groupby(s.index.astype(int)).sum().reindex(hours)
+        offset = x + (k - (len(series) - 1) / 2) * width
+        bars = ax.bar(offset, values.to_numpy(), width, label=label)
+        ax.bar_label(bars, fmt="%.0f", fontsize="small", padding=2)
+    ax.set_xticks(x, [f"{h:02d}:00" for h in hours])
+    ax.set(title="Idle (vacant) distance per hour", xlabel="local hour", ylabel="idle km")
+    ax.margins(y=0.12)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def plot_supply_demand_ratio(slots: dict[str, pd.DataFrame], path: Path) -> Path | None:
+    """Per region, the vacant supply share against the request share, averaged over slots.
+
+    For each method's slots table (a run's ``slots.parquet`` layout: ``slot``, ``region``,
+    ``vacant``, ``requests``) and region j, the bar is ``mean_k v_j(k) / N(k)`` and the black tick
+    over it ``mean_k r_j(k) / R(k)``, over the slots k with ``N(k) = sum_j v_j(k) > 0`` and
+    ``R(k) = sum_j r_j(k) > 0`` (the slots whose mismatch is defined; the others are skipped).
+    A method whose bars follow the ticks puts its vacant taxis where the requests are (the paper's
+    supply-demand ratio per region against the city-wide ratio). None if no method has a slot
+    with both supply and requests.
+    """
+    shares: dict[str, tuple[pd.Series, pd.Series, int]] = {}
+    for label, table in slots.items():
+        if table.empty:
+            continue
+        vacant = table.pivot_table(index="slot", columns="region", values="vacant", aggfunc="sum")
+        requests = table.pivot_table(
+            index="slot", columns="region", values="requests", aggfunc="sum"
+        )
+        vacant, requests = vacant.fillna(0), requests.reindex_like(vacant).fillna(0)
+        big_n, big_r = vacant.sum(axis=1), requests.sum(axis=1)
+        valid = (big_n > 0) & (big_r > 0)
+        if not valid.any():
+            continue
+        shares[label] = (
+            vacant[valid].div(big_n[valid], axis=0).mean(),
+            requests[valid].div(big_r[valid], axis=0).mean(),
+            int(valid.sum()),
+        )
+    if not shares:
+        return None
+    regions = sorted({int(j) for v, _, _ in shares.values() for j in v.index if j >= 0})
+    x = np.arange(len(regions))
+    width = 0.8 / len(shares)
+    fig = Figure(figsize=(max(7.0, 0.6 * len(regions) * max(1, len(shares) / 2) + 2), 4.5))
+    fig.set_layout_engine("constrained")
+    ax = fig.subplots()
+    for k, (label, (vacant_share, request_share, count)) in enumerate(shares.items()):
+        offset = x + (k - (len(shares) - 1) / 2) * width
+        ax.bar(
+            offset,
+            vacant_share.reindex(regions).fillna(0).to_numpy(),
+            width,
+            label=f"{label}: vacant share v_j/N ({count} slots)",
+        )
+        ax.hlines(
+            request_share.reindex(regions).fillna(0).to_numpy(),
+            offset - width / 2,
+            offset + width / 2,
+            colors="black",
+            linewidth=2,
+            label="request share r_j/R" if k == 0 else None,
+        )
+    ax.set_xticks(x, [str(j) for j in regions])
+    ax.set(
+        title="Vacant supply share against request share per region (mean over slots)",
+        xlabel="region j",
+        ylabel="share of the city-wide total",
+    )
+    ax.set_ylim(bottom=0)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def idle_km_per_hour(steps: pd.DataFrame) -> pd.Series:
+    """A run's idle km per local hour, from the cumulative ``idle_km_total`` of its steps table
+    (the increase over each hour, the clock being seconds since local midnight)."""
+    if steps.empty:
+        return pd.Series(dtype=float)
+    hour = (steps["time_s"] // 3600).astype(int)
+    end_of_hour = steps.groupby(hour)["idle_km_total"].max()
+    return end_of_hour.diff().fillna(end_of_hour.iloc[0])
+
+
+def plot_dispatch_figures(folder: Path, labels: list[str]) -> list[Path]:
+    """``idle_per_hour.png`` and ``supply_demand_ratio.png`` beside the runs (simulated ones and
+    ``historical``), the paper's two comparison figures; runs without tables are left out."""
+    idle: dict[str, pd.Series] = {}
+    slots: dict[str, pd.DataFrame] = {}
+    for label in labels:
+        run = folder / label
+        if (run / "steps.parquet").is_file():
+            idle[label] = idle_km_per_hour(pd.read_parquet(run / "steps.parquet"))
+        elif (run / "idle_by_hour.parquet").is_file():
+            table = pd.read_parquet(run / "idle_by_hour.parquet")
+            idle[label] = table.set_index("hour")["idle_km"]
+        if (run / "slots.parquet").is_file():
+            slots[label] = pd.read_parquet(run / "slots.parquet")
+    written = [
+        plot_idle_per_hour(idle, folder / "idle_per_hour.png"),
+        plot_supply_demand_ratio(slots, folder / "supply_demand_ratio.png"),
+    ]
+    return [p for p in written if p is not None]

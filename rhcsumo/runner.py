@@ -12,6 +12,7 @@ SUMO's own ``sumo.log`` and ``tripinfo.xml``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -27,7 +28,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from rhcsumo.config import Scenario, dispatcher_label
+from rhcsumo.config import RHC_KINDS, Scenario, dispatcher_label
 from rhcsumo.demand import initial_taxi_edges, poisson_requests
 from rhcsumo.dispatch import Dispatcher, OpenRequest, make_dispatcher
 from rhcsumo.errors import ConfigError, RhcsumoError, TraceError
@@ -70,6 +71,9 @@ class RunInputs:
     depart_s: list[float]
     demand_source: str = "poisson"
     counts: dict[str, int] = field(default_factory=dict)
+    forecast: Any = None  # rhc_dispatch.Forecast when an RHC dispatcher runs
+    true_C: np.ndarray | None = None  # the day's mobility matrices (rhc-oracle)
+    region_edges: list[np.ndarray] = field(default_factory=list)
 
 
 def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
@@ -99,7 +103,81 @@ def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
         demand.destination,
         demand.min_trip_distance_m,
     )
-    return _with_placed_fleet(scenario, network, partition, region_edges, requests, "poisson", {})
+    inputs = _with_placed_fleet(scenario, network, partition, region_edges, requests, "poisson", {})
+    if not _rhc_kinds(scenario):
+        return inputs
+    return dataclasses.replace(inputs, forecast=_poisson_forecast(scenario, region_edges))
+
+
+def _rhc_kinds(scenario: Scenario) -> set[str]:
+    return {d.kind for d in scenario.dispatchers if d.kind in RHC_KINDS}
+
+
+def _poisson_forecast(scenario: Scenario, region_edges: list[np.ndarray]) -> Any:
+    """The RHC's demand knowledge in a Poisson scenario: the true rates, no uncertainty, drop-offs
+    uniform over the regions with edges, and the destination rule as the mobility matrix."""
+    from rhcsumo.rhc_dispatch import Forecast
+
+    n = len(region_edges)
+    usable = np.array([e.size > 0 for e in region_edges], dtype=float)
+    rates = np.asarray(scenario.demand.rates(n), dtype=float)
+    r_hat = np.tile(rates, (24, 1))  # per 1 h slot
+    rule = scenario.demand.destination
+    if rule == "same-region":
+        C = np.eye(n)
+    else:
+        C = np.tile(usable, (n, 1))
+        if rule == "other-region":
+            np.fill_diagonal(C, 0.0)
+        sums = C.sum(axis=1, keepdims=True)
+        C = np.where(sums > 0, C / np.where(sums > 0, sums, 1), np.eye(n))
+    period = int(scenario.dispatch.period_s)
+    if period != scenario.dispatch.period_s or 86_400 % period or 3600 % period:
+        raise ConfigError(
+            f"an RHC dispatcher needs dispatch.period_s to divide an hour (got "
+            f"{scenario.dispatch.period_s:g})"
+        )
+    return Forecast(
+        r_hat=r_hat,
+        r_lo=r_hat,
+        r_hi=r_hat,
+        pd=np.tile(usable / usable.sum(), (24, 1)),
+        C=np.broadcast_to(C, (86_400 // period, n, n)).copy(),
+        slot_s=3600,
+        mobility_slot_s=period,
+    )
+
+
+def _model_forecast(model: Any, date: str) -> Any:
+    """The RHC's demand knowledge from a learned model, for the day type of ``date``."""
+    from rhcsumo.rhc_dispatch import Forecast
+    from rhcsumo.trace_demand import local_midnight
+
+    t = model.day_type(local_midnight(date) + 12 * 3600)
+    if np.isnan(model.r_mean[t]).all():
+        raise ConfigError(f"the demand model has no {('weekday', 'weekend')[t]} data for {date}")
+    return Forecast(
+        r_hat=np.nan_to_num(model.r_mean[t]),
+        r_lo=np.nan_to_num(model.r_lo[t]),
+        r_hi=np.nan_to_num(model.r_hi[t]),
+        pd=np.nan_to_num(model.pd[t]),
+        C=model.C[t],
+        slot_s=model.slot_s,
+        mobility_slot_s=model.mobility_slot_s,
+    )
+
+
+def _true_mobility(
+    events: pd.DataFrame, trips: pd.DataFrame, lonlat: Any, date: str, period_s: float
+) -> np.ndarray:
+    """The day's own mobility matrices per t2 slot, from its trace trips (rhc-oracle)."""
+    from rhcsumo import history
+    from rhcsumo.learn import place, row_normalise, trip_counts
+    from rhcsumo.trace_demand import local_midnight
+
+    day = history.local_day(np.array([local_midnight(date) + 12 * 3600]))
+    counts = trip_counts(place(events, trips, lonlat), day, int(period_s), lonlat.n)
+    return row_normalise(counts[0])[0]
 
 
 def _warn_empty(region_edges: list[np.ndarray]) -> None:
@@ -139,6 +217,7 @@ def _with_placed_fleet(
         depart_s=[float(scenario.simulation.begin_s)] * fleet.size,
         demand_source=source,
         counts=counts,
+        region_edges=region_edges,
     )
 
 
@@ -206,6 +285,20 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             sim.end_s,
         )
         source = "model"
+    forecast, true_C = None, None
+    kinds = _rhc_kinds(scenario)
+    if kinds:
+        model = model if traces is None else DemandModel.load(scenario.model_path)
+        if model.partition != lonlat.to_dict():
+            raise ConfigError(
+                f"{scenario.model_path}: the demand model was learned on other regions than "
+                "this run's; learn it again with python -m rhcsumo learn-demand on this scenario"
+            )
+        forecast = _model_forecast(model, demand.date)
+        if "rhc-oracle" in kinds:
+            if traces is None:
+                raise ConfigError("rhc-oracle needs the traces (the day's true mobility)")
+            true_C = _true_mobility(events, trips, lonlat, demand.date, scenario.dispatch.period_s)
     requests = window.requests
     outside = (requests["origin_region"] < 0).to_numpy()
     counts = {**window.counts, "requests_outside_regions": int(outside.sum())}
@@ -217,8 +310,11 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     if traces is None or scenario.fleet.placement != "trace":
         if scenario.fleet.placement == "trace":
             log.warning("no traces for the fleet: %d taxis placed uniformly", scenario.fleet.size)
-        return _with_placed_fleet(
+        inputs = _with_placed_fleet(
             scenario, network, partition, region_edges, requests, source, counts
+        )
+        return dataclasses.replace(
+            inputs, forecast=forecast, true_C=true_C, region_edges=region_edges
         )
     fleet = trace_fleet(
         traces.records,
@@ -241,6 +337,9 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         depart_s=taxis["depart_s"].astype(float).tolist(),
         demand_source=source,
         counts=counts,
+        forecast=forecast,
+        true_C=true_C,
+        region_edges=region_edges,
     )
 
 
@@ -457,11 +556,13 @@ class Controller:
         )
         taxis["idle_km"] = taxis["vacant_km"] + taxis["to_pickup_km"]
         steps = pd.DataFrame(self.step_rows)
+        extra = getattr(self.dispatcher, "tables", None)
         return {
             "steps": steps,
             "slots": slots,
             "requests": self.tracker.table(inputs.requests),
             "taxis": taxis,
+            **(extra() if extra else {}),
         }
 
 
@@ -568,6 +669,9 @@ def run_dispatcher(
     with _RunLog(run_dir / "run.log"):
         try:
             log.info("run %s of scenario %s in %s", label, scenario.name, run_dir)
+            if cfg.kind == "historical":
+                summary.update(_historical_run(scenario, network_file, run_dir))
+                raise _NoSimulation
             inputs = prepare_inputs(scenario, network_file)
             log.info(
                 "%d requests, %d taxis, %d regions, %d taxi-usable edges",
@@ -576,7 +680,7 @@ def run_dispatcher(
                 inputs.partition.n,
                 inputs.network.n_edges,
             )
-            dispatcher = make_dispatcher(cfg, scenario.dispatch)
+            dispatcher = make_dispatcher(cfg, scenario, inputs)
             fleet_file = run_dir / "fleet.rou.xml"
             fleet = scenario.fleet
             write_fleet_routes(
@@ -606,6 +710,8 @@ def run_dispatcher(
             with SumoAdapter(command, inputs.taxi_ids) as sim:
                 controller = Controller(scenario, inputs, dispatcher, sim)
                 controller.run(progress)
+        except _NoSimulation:
+            pass
         except KeyboardInterrupt:
             status, reason = "interrupted", "interrupted by the user"
             log.warning("run interrupted")
@@ -636,6 +742,46 @@ def run_dispatcher(
     if status == "interrupted":
         raise KeyboardInterrupt
     return summary
+
+
+class _NoSimulation(Exception):
+    """A run that is computed without SUMO (``historical``) ends its try block with this."""
+
+
+def _historical_run(scenario: Scenario, network_file: Path, run_dir: Path) -> dict[str, Any]:
+    """The traces' own idle km and mismatch for the window and fleet (no SUMO); its tables go to
+    ``slots.parquet`` and ``idle_by_hour.parquet``."""
+    from rhcsumo import history
+    from rhcsumo.geo import GeoNetwork
+    from rhcsumo.historical_window import historical_window
+    from rhcsumo.learn_demand import build_partition
+    from rhcsumo.traces import load_traces
+
+    cfg, demand, sim = scenario.history, scenario.demand, scenario.simulation
+    geo = GeoNetwork(load_network(network_file))
+    traces = load_traces(cfg.traces, taxis=cfg.taxis, area=tuple(cfg.area), cache_dir=cfg.cache_dir)
+    records = traces.records
+    events = history.events(records)
+    bbox = list(scenario.regions.bbox or geo.lonlat_bbox)
+    regions = scenario.model_copy(
+        update={"regions": scenario.regions.model_copy(update={"bbox": bbox})}
+    )
+    lonlat = build_partition(regions, events[events["kind"] == "pickup"])
+    window = historical_window(
+        records,
+        history.trips(records, cfg.gap_s),
+        geo,
+        lonlat,
+        demand.date,
+        sim.begin_s,
+        sim.end_s,
+        scenario.dispatch.period_s,
+        cfg.gap_s,
+        demand.max_snap_m,
+    )
+    write_parquet(run_dir / "slots.parquet", window.slots)
+    write_parquet(run_dir / "idle_by_hour.parquet", window.idle_by_hour)
+    return {**window.summary, **{f"inputs_{k}": v for k, v in window.counts.items()}}
 
 
 def _background_routes(scenario: Scenario, network_file: Path, run_dir: Path) -> Any:
@@ -702,6 +848,9 @@ def _finish(
             controller.orders_refused,
         )
     )
+    extra = getattr(controller.dispatcher, "summary", None)
+    if extra:
+        out.update(extra())
     out["demand_source"] = controller.inputs.demand_source
     out.update({f"inputs_{key}": value for key, value in controller.inputs.counts.items()})
     return out

@@ -33,8 +33,10 @@ dispatch:
   period_s: 600             # t2
   matching_period_s: 30
 dispatchers:
+  - kind: historical        # what the traces show for the same window and fleet (no SUMO)
   - kind: none
   - kind: sumo-greedy
     routing_algorithm: CH   # SUMO's greedy dispatch routes every idle taxi to every request
+  - kind: rhc
 output:
   folder: ../results

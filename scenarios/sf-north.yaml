@@ -33,8 +33,15 @@ dispatch:
   period_s: 600             # t2
   matching_period_s: 30
 dispatchers:
+  - kind: historical        # what the traces show for the same window and fleet (no SUMO)
   - kind: none
   - kind: sumo-greedy
     routing_algorithm: CH   # SUMO's greedy dispatch routes every idle taxi to every request
+  # the paper's RHC (Algorithm 1) every t2; its knobs: horizon_steps (T, 2), alpha_m (3000),
+  # beta_per_km (0.005); see the README
+  - kind: rhc
+  - kind: rhc-no-realtime
+  - kind: rhc-oracle
+  - kind: rhc-robust
 output:
   folder: ../results

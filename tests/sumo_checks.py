@@ -76,3 +76,18 @@ def ride_experiment(net: Path, folder: Path) -> dict[str, Any]:
         "tripinfo": tripinfo,
         "vacant_at_end": history[-1][1] == TaxiState.VACANT,
     }
+
+
+def rhc_failure_experiment(scenario_path: Path, run_dir: Path) -> dict[str, Any]:
+    """A grid run of ``rhc`` whose every solve fails (forced): the run must go on."""
+    from rhcsumo import rhc
+    from rhcsumo.config import load_scenario
+    from rhcsumo.errors import SolveError
+    from rhcsumo.runner import run_dispatcher
+
+    def fail(self: Any, *args: Any, **kwargs: Any) -> Any:
+        raise SolveError("forced failure for the test")
+
+    rhc.Optimizer.solve = fail  # this process only
+    scenario = load_scenario(scenario_path)
+    return run_dispatcher(scenario, "rhc", scenario.network.path, run_dir)

@@ -166,9 +166,16 @@ def test_short_sf_run_serves_requests_with_background_traffic(tmp_path: Path):
     done = run_cli("run", str(SHORT), "--no-progress", "--set", f"output.folder={tmp_path}")
     assert done.returncode == 0, done.stdout + done.stderr
     assert "background cars" in done.stdout and "demand from" in done.stdout
+    assert "historical" in done.stdout
     runs = sorted(tmp_path.glob("sf-north-short/*/*/summary.json"))
-    assert [p.parent.name for p in runs] == ["none", "sumo-greedy"]
-    for path in runs:
+    assert [p.parent.name for p in runs] == ["historical", "none", "rhc", "sumo-greedy"]
+    historical = json.loads(runs[0].read_text())
+    assert historical["status"] == "completed" and historical["kind"] == "historical"
+    assert historical["taxis"] > 100 and historical["idle_km"] > 0
+    assert 0 < historical["mismatch_mean"] < 2
+    for name in ("idle_per_hour.png", "supply_demand_ratio.png", "comparison.png"):
+        assert (runs[0].parents[1] / name).stat().st_size > 0
+    for path in runs[1:]:
         s = json.loads(path.read_text())
         assert s["status"] == "completed"
         assert s["demand_source"] == ("trace" if DEFAULT_TRACES.is_dir() else "model")
@@ -176,6 +183,8 @@ def test_short_sf_run_serves_requests_with_background_traffic(tmp_path: Path):
         assert s["idle_km"] > 10 and s["occupied_km"] > 50
         assert s["background_vehicles"] > 100
         assert 1 < s["background_mean_speed_mps"] < 20 and 1 < s["taxi_mean_speed_mps"] < 20
+        if path.parent.name == "rhc":
+            assert s["rhc_solved"] >= 1 and s["rhc_failed"] == 0 and s["rhc_moved_total"] > 0
         for key in (
             "wait_mean_s",
             "wait_p95_s",
