@@ -201,7 +201,7 @@ def plot_supply_demand_ratio(slots: dict[str, pd.DataFrame], path: Path) -> Path
     regions = sorted({int(j) for v, _, _ in shares.values() for j in v.index if j >= 0})
     x = np.arange(len(regions))
     width = 0.8 / len(shares)
-    fig = Figure(figsize=(max(7.0, 0.6 * len(regions) * max(1, len(shares) / 2) + 2), 4.5))
+    fig = Figure(figsize=(min(16.0, max(7.0, 0.3 * len(regions) * len(shares) + 2)), 4.8))
     fig.set_layout_engine("constrained")
     ax = fig.subplots()
     for k, (label, (vacant_share, request_share, count)) in enumerate(shares.items()):
@@ -210,7 +210,7 @@ def plot_supply_demand_ratio(slots: dict[str, pd.DataFrame], path: Path) -> Path
             offset,
             vacant_share.reindex(regions).fillna(0).to_numpy(),
             width,
-            label=f"{label}: vacant share v_j/N ({count} slots)",
+            label=f"{label} ({count} slots)",
         )
         ax.hlines(
             request_share.reindex(regions).fillna(0).to_numpy(),
@@ -228,7 +228,7 @@ def plot_supply_demand_ratio(slots: dict[str, pd.DataFrame], path: Path) -> Path
     )
     ax.set_ylim(bottom=0)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", ncol=min(4, len(shares) + 1), loc="upper right")
     fig.savefig(path, dpi=110)
     return path
 
@@ -238,7 +238,8 @@ def idle_km_per_hour(steps: pd.DataFrame) -> pd.Series:
     (the increase over each hour, the clock being seconds since local midnight)."""
     if steps.empty:
         return pd.Series(dtype=float)
-    hour = (steps["time_s"] // 3600).astype(int)
+    # a step exactly on an hour boundary closes the hour before it (the last one is at end_s)
+    hour = ((steps["time_s"] - 1e-6) // 3600).astype(int)
     end_of_hour = steps.groupby(hour)["idle_km_total"].max()
     return end_of_hour.diff().fillna(end_of_hour.iloc[0])
 
