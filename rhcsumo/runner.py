@@ -221,6 +221,15 @@ def _with_placed_fleet(
     )
 
 
+def _with_network_box(scenario: Scenario, geo: Any) -> Scenario:
+    """The scenario with ``regions.bbox`` filled in: the network's area unless it gives a box
+    (learn-demand on a scenario with a network uses the same default)."""
+    bbox = list(scenario.regions.bbox or geo.lonlat_bbox)
+    return scenario.model_copy(
+        update={"regions": scenario.regions.model_copy(update={"bbox": bbox})}
+    )
+
+
 def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     """Trace-driven (or learned-model) requests and fleet on a geo-referenced network."""
     from rhcsumo import history
@@ -247,11 +256,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
                 exc,
                 scenario.model_path,
             )
-    # the regions cover the network's area unless the scenario gives a box (as learn-demand)
-    bbox = list(scenario.regions.bbox or geo.lonlat_bbox)
-    regions_scenario = scenario.model_copy(
-        update={"regions": scenario.regions.model_copy(update={"bbox": bbox})}
-    )
+    regions_scenario = _with_network_box(scenario, geo)
     if traces is not None:
         records = traces.records
         trips = history.trips(records, cfg.gap_s)
@@ -762,11 +767,7 @@ def _historical_run(scenario: Scenario, network_file: Path, run_dir: Path) -> di
     traces = load_traces(cfg.traces, taxis=cfg.taxis, area=tuple(cfg.area), cache_dir=cfg.cache_dir)
     records = traces.records
     events = history.events(records)
-    bbox = list(scenario.regions.bbox or geo.lonlat_bbox)
-    regions = scenario.model_copy(
-        update={"regions": scenario.regions.model_copy(update={"bbox": bbox})}
-    )
-    lonlat = build_partition(regions, events[events["kind"] == "pickup"])
+    lonlat = build_partition(_with_network_box(scenario, geo), events[events["kind"] == "pickup"])
     window = historical_window(
         records,
         history.trips(records, cfg.gap_s),
