@@ -25,7 +25,7 @@ midnight of ``date`` (:func:`rhcsumo.trace_demand.local_midnight`). Distances an
   (``lonlat_partition.region_of(lon/lat, clip=False)``; -1 is not counted; a run clips a grid's
   rim inwards, a trace point is not clipped). ``requests`` counts the trace pickups of the slot
   (below) by the region of their pickup point. The table, and the slot's
-  ``supply_demand_mismatch``, come from :func:`rhcsumo.runner.slot_table`, as a run's do.
+  ``supply_demand_mismatch``, come from :func:`rhcsumo.metrics.slot_table`, as a run's do.
 - **Requests.** The pickups of ``trips`` (:func:`rhcsumo.history.trips`, the set
   :func:`rhcsumo.trace_demand.trace_requests` starts from) in [begin_s, end_s) in the network's
   area as a run has it (inside the lon/lat box and within ``max_snap_m`` of a taxi-usable edge:
@@ -47,8 +47,8 @@ import numpy as np
 import pandas as pd
 
 from rhcsumo import history
+from rhcsumo.metrics import slot_table
 from rhcsumo.regions import Partition
-from rhcsumo.runner import slot_table
 from rhcsumo.trace_demand import local_midnight, trace_fleet
 
 # Slot counts like ``ceil(7200 / 600)`` must not gain a slot from rounding.

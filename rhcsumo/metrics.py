@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from rhcsumo.states import TaxiState
 
@@ -84,3 +85,37 @@ def space_mean_speed(distance_m: np.ndarray, moving_time_s: np.ndarray) -> float
     """
     time = float(np.sum(moving_time_s))
     return float(np.sum(distance_m)) / time if time > 0 else float("nan")
+
+
+# A request time within this of a slot boundary belongs to the later slot.
+_SLOT_EPS = 1e-6
+
+
+def slot_table(
+    slot_starts: np.ndarray,
+    vacant_per_region: np.ndarray,
+    request_times: np.ndarray,
+    request_regions: np.ndarray,
+    period_s: float,
+) -> pd.DataFrame:
+    """One row per (slot, region): vacant taxis at the slot's start, requests arising in it, and
+    the slot's supply-demand mismatch (same value on every row of a slot)."""
+    k, n = vacant_per_region.shape
+    requests = np.zeros((k, n), dtype=np.int64)
+    if request_times.size:
+        slot = np.floor((request_times - slot_starts[0]) / period_s + _SLOT_EPS).astype(np.int64)
+        keep = (slot >= 0) & (slot < k)
+        np.add.at(requests, (slot[keep], request_regions[keep]), 1)
+    mismatch = np.array(
+        [supply_demand_mismatch(vacant_per_region[i], requests[i]) for i in range(k)]
+    )
+    return pd.DataFrame(
+        {
+            "slot": np.repeat(np.arange(k), n),
+            "start_s": np.repeat(slot_starts, n),
+            "region": np.tile(np.arange(n), k),
+            "vacant": vacant_per_region.reshape(-1).astype(np.int64),
+            "requests": requests.reshape(-1),
+            "mismatch": np.repeat(mismatch, n),
+        }
+    )

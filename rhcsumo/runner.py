@@ -37,9 +37,9 @@ from rhcsumo.manifest import build_manifest
 from rhcsumo.metrics import (
     N_TAXI_STATES,
     accumulate_state_distance,
+    slot_table,
     space_mean_speed,
     state_distance_km,
-    supply_demand_mismatch,
     wait_statistics,
 )
 from rhcsumo.network import RoadNetwork, edges_by_region, load_network
@@ -345,36 +345,6 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         forecast=forecast,
         true_C=true_C,
         region_edges=region_edges,
-    )
-
-
-def slot_table(
-    slot_starts: np.ndarray,
-    vacant_per_region: np.ndarray,
-    request_times: np.ndarray,
-    request_regions: np.ndarray,
-    period_s: float,
-) -> pd.DataFrame:
-    """One row per (slot, region): vacant taxis at the slot's start, requests arising in it, and
-    the slot's supply-demand mismatch (same value on every row of a slot)."""
-    k, n = vacant_per_region.shape
-    requests = np.zeros((k, n), dtype=np.int64)
-    if request_times.size:
-        slot = np.floor((request_times - slot_starts[0]) / period_s + _EPS).astype(np.int64)
-        keep = (slot >= 0) & (slot < k)
-        np.add.at(requests, (slot[keep], request_regions[keep]), 1)
-    mismatch = np.array(
-        [supply_demand_mismatch(vacant_per_region[i], requests[i]) for i in range(k)]
-    )
-    return pd.DataFrame(
-        {
-            "slot": np.repeat(np.arange(k), n),
-            "start_s": np.repeat(slot_starts, n),
-            "region": np.tile(np.arange(n), k),
-            "vacant": vacant_per_region.reshape(-1).astype(np.int64),
-            "requests": requests.reshape(-1),
-            "mismatch": np.repeat(mismatch, n),
-        }
     )
 
 

@@ -7,12 +7,12 @@ import pytest
 
 from rhcsumo.metrics import (
     accumulate_state_distance,
+    slot_table,
     space_mean_speed,
     state_distance_km,
     supply_demand_mismatch,
     wait_statistics,
 )
-from rhcsumo.runner import slot_table
 
 
 def test_mismatch_is_zero_when_supply_matches_demand_proportionally() -> None:
