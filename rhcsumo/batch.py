@@ -114,9 +114,18 @@ def _child(
     )
 
 
-def run_scenario(scenario: Scenario, jobs: int = 1, show_progress: bool = True) -> BatchResult:
-    """Run every listed dispatcher in its own process; write the comparison beside the runs."""
-    folder = new_invocation_folder(scenario.output.folder, scenario.name)
+def run_scenario(
+    scenario: Scenario, jobs: int = 1, show_progress: bool = True, folder: Path | None = None
+) -> BatchResult:
+    """Run every listed dispatcher in its own process; write the comparison beside the runs.
+
+    The runs go to a new timestamped folder under ``output.folder``, or to ``folder`` (which
+    must not exist yet; a sweep names its runs' folders by run id).
+    """
+    if folder is None:
+        folder = new_invocation_folder(scenario.output.folder, scenario.name)
+    else:
+        folder.mkdir(parents=True, exist_ok=False)
     network_file = network_file_for(scenario, folder)
     labels = [dispatcher_label(d) for d in scenario.dispatchers]
     resolved = scenario.resolved()

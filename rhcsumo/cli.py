@@ -1,4 +1,4 @@
-"""Command line: ``python -m rhcsumo run|validate|learn-demand|solve|build-network ...``.
+"""Command line: ``python -m rhcsumo run|validate|sweep|learn-demand|solve|build-network ...``.
 
 User errors print one line and exit with status 2; ``--debug`` shows the traceback instead.
 """
@@ -46,6 +46,15 @@ def _parser() -> argparse.ArgumentParser:
 
     validate = commands.add_parser("validate", help="check a scenario without starting SUMO")
     _scenario_arguments(validate)
+
+    sweep = commands.add_parser(
+        "sweep", help="run a base scenario over axes of parameters; skips completed runs"
+    )
+    sweep.add_argument("sweep", help="sweep YAML file (base scenario, axes, mode)")
+    sweep.add_argument(
+        "--jobs", "-j", type=int, default=None, help="dispatcher runs at once (default: CPUs)"
+    )
+    sweep.add_argument("--no-progress", action="store_true", help="do not show progress bars")
 
     learn = commands.add_parser(
         "learn-demand",
@@ -125,6 +134,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if result.all_completed else 1
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import os
+
+    from rhcsumo.sweep import load_sweep, run_sweep
+
+    if args.jobs is not None and args.jobs < 1:
+        raise RhcsumoError(f"--jobs must be >= 1 (got {args.jobs})")
+    runs = load_sweep(args.sweep)
+    folder = runs[0].scenario.output.folder / Path(args.sweep).stem
+    result = run_sweep(
+        runs, folder, jobs=args.jobs or os.cpu_count() or 1, show_progress=not args.no_progress
+    )
+    failed = int((result.table["status"] != "completed").sum())
+    print(
+        f"{len(runs)} runs: {result.ran} ran, {result.skipped} already complete; "
+        f"{failed} dispatcher run(s) not completed"
+    )
+    print(f"results: {folder / 'results.parquet'} (and results.csv)")
+    return 0 if failed == 0 else 1
+
+
 def _cmd_learn_demand(args: argparse.Namespace) -> int:
     from rhcsumo.config import load_history_scenario
     from rhcsumo.learn_demand import learn_demand, summary_lines, write_outputs
@@ -168,6 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "run": _cmd_run,
         "validate": _cmd_validate,
         "learn-demand": _cmd_learn_demand,
+        "sweep": _cmd_sweep,
         "solve": _cmd_solve,
         "build-network": _cmd_build_network,
     }

@@ -619,32 +619,38 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
 
 def apply_override(data: dict[str, Any], text: str) -> dict[str, Any]:
     """Return a copy of the raw scenario mapping with one ``--set`` override applied."""
+    path, value = parse_override(text)
+    return set_value(data, path, value, f"--set {text!r}")
+
+
+def set_value(
+    data: dict[str, Any], path: list[str | int], value: Any, source: str
+) -> dict[str, Any]:
+    """A copy of a raw scenario mapping with ``value`` at the key path (dict keys and list
+    indices); errors start with ``source`` (the override or sweep axis that asked)."""
     import copy
 
-    path, value = parse_override(text)
     result = copy.deepcopy(data)
     node: Any = result
     for depth, part in enumerate(path[:-1]):
         where = ".".join(str(p) for p in path[: depth + 1])
         if isinstance(node, list):
             if not isinstance(part, int) or not 0 <= part < len(node):
-                raise ConfigError(
-                    f"--set {text!r}: {where} is not an index of a list of {len(node)}"
-                )
+                raise ConfigError(f"{source}: {where} is not an index of a list of {len(node)}")
             node = node[part]
         elif isinstance(node, dict):
             node = node.setdefault(part, {})
         else:
-            raise ConfigError(f"--set {text!r}: {where} is not a section")
+            raise ConfigError(f"{source}: {where} is not a section")
     last = path[-1]
     if isinstance(node, list):
         if not isinstance(last, int) or not 0 <= last < len(node):
-            raise ConfigError(f"--set {text!r}: {last} is not an index of a list of {len(node)}")
+            raise ConfigError(f"{source}: {last} is not an index of a list of {len(node)}")
         node[last] = value
     elif isinstance(node, dict):
         node[last] = value
     else:
-        raise ConfigError(f"--set {text!r}: cannot set a key inside a value")
+        raise ConfigError(f"{source}: cannot set a key inside a value")
     return result
 
 
