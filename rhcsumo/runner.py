@@ -221,6 +221,16 @@ def _with_placed_fleet(
     )
 
 
+def _check_model_regions(model: Any, partition: Any, path: Path) -> None:
+    """A learned model is only valid on the partition it was learned on."""
+    if model.partition != partition.to_dict():
+        raise ConfigError(
+            f"{path}: the demand model was learned on other regions ({model.partition}) than "
+            f"this run's ({partition.to_dict()}); learn it again with python -m rhcsumo "
+            "learn-demand on this scenario"
+        )
+
+
 def _with_network_box(scenario: Scenario, geo: Any) -> Scenario:
     """The scenario with ``regions.bbox`` filled in: the network's area unless it gives a box
     (learn-demand on a scenario with a network uses the same default)."""
@@ -271,14 +281,10 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     else:
         model = DemandModel.load(scenario.model_path)
         lonlat = model.regions()
-        if scenario.regions.kind != "kmeans":
-            wanted = build_partition(regions_scenario, pickups=None).to_dict()
-            if wanted != model.partition:
-                raise ConfigError(
-                    f"{scenario.model_path}: the demand model was learned on other regions "
-                    f"({model.partition}) than the scenario's ({wanted}); learn it again with "
-                    "python -m rhcsumo learn-demand on this scenario"
-                )
+        if scenario.regions.kind != "kmeans":  # k-means centres come with the model
+            _check_model_regions(
+                model, build_partition(regions_scenario, pickups=None), scenario.model_path
+            )
         edge_region = geo.edge_regions(lonlat)
         window = model_requests(
             np.random.default_rng([sim.seed, SEED_STREAM_DEMAND]),
@@ -293,12 +299,9 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     forecast, true_C = None, None
     kinds = _rhc_kinds(scenario)
     if kinds:
-        model = model if traces is None else DemandModel.load(scenario.model_path)
-        if model.partition != lonlat.to_dict():
-            raise ConfigError(
-                f"{scenario.model_path}: the demand model was learned on other regions than "
-                "this run's; learn it again with python -m rhcsumo learn-demand on this scenario"
-            )
+        if traces is not None:  # else the model was loaded for the requests above
+            model = DemandModel.load(scenario.model_path)
+            _check_model_regions(model, lonlat, scenario.model_path)
         forecast = _model_forecast(model, demand.date)
         if "rhc-oracle" in kinds:
             if traces is None:

@@ -191,9 +191,15 @@ def test_no_realtime_plans_ignore_positions_read_from_sumo():
 
 
 def test_robust_variant_uses_the_interval():
-    d = _dispatcher("rhc-robust")
-    d.decide(30.0, _fleet([0, 0, 0], [[250, 500], [260, 500], [270, 500]]), [])
-    assert d.rows[0]["status"] == "solved" and d.rows[0]["moved"] == 3
+    fleet = _fleet([0, 0, 0], [[250, 500], [260, 500], [270, 500]])
+    nominal, robust = _dispatcher("rhc"), _dispatcher("rhc-robust")
+    nominal.decide(30.0, fleet, [])
+    robust.decide(30.0, fleet, [])
+    assert robust.rows[0]["status"] == "solved" and robust.rows[0]["moved"] == 3
+    # the worst case over [0.5 r_hat, 1.5 r_hat] costs more than the nominal mismatch; the
+    # orders are the same (the interval is symmetric about r_hat: see the README)
+    assert robust.rows[0]["J_E"] > nominal.rows[0]["J_E"] + 0.01
+    assert robust.rows[0]["predicted_supply"] == nominal.rows[0]["predicted_supply"]
 
 
 # ----------------------------------------------------------------------------- SUMO, grid
