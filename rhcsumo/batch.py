@@ -1,16 +1,13 @@
 """Run every dispatcher of a scenario, each in its own process, and compare them.
 
-libsumo allows one simulation per process, so each run gets a fresh ``spawn`` process; ``jobs``
-of them run at once. All runs of a scenario see identical demand and fleet placement (they are
-drawn from the scenario's seed before SUMO starts).
+libsumo allows one simulation per process, so each run gets a fresh process
+(:mod:`rhcsumo.executors`); ``jobs`` of them run at once. All runs of a scenario see identical
+demand and fleet placement (they are drawn from the scenario's seed before SUMO starts).
 """
 
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
-import queue as queue_module
-from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -21,8 +18,13 @@ from tqdm import tqdm
 
 from rhcsumo.config import Scenario, dispatcher_label
 from rhcsumo.errors import RhcsumoError
+from rhcsumo.executors import LocalExecutor, Task
 from rhcsumo.network import generate_grid
 from rhcsumo.plots import plot_comparison, plot_dispatch_figures
+
+RUN_BAR_FORMAT = (
+    "{desc} {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]"
+)
 
 # Rows of the comparison table: (summary key, label, format).
 COMPARISON_ROWS: list[tuple[str, str, str]] = [
@@ -98,29 +100,13 @@ def network_file_for(scenario: Scenario, folder: Path) -> Path:
     return generate_grid(generator, folder / "network.net.xml.gz")
 
 
-def _child(
-    resolved: dict[str, Any], label: str, network_file: str, run_dir: str, progress_queue: Any
-) -> dict[str, Any]:
-    """Entry point of a run process (module level, so that spawn can import it)."""
-    from rhcsumo.runner import run_dispatcher
-
-    scenario = Scenario.model_validate(resolved)
-
-    def progress(elapsed_s: float) -> None:
-        progress_queue.put((label, elapsed_s))
-
-    return run_dispatcher(
-        scenario, label, Path(network_file), Path(run_dir), progress, capture_console=True
-    )
-
-
 def run_scenario(
     scenario: Scenario, jobs: int = 1, show_progress: bool = True, folder: Path | None = None
 ) -> BatchResult:
     """Run every listed dispatcher in its own process; write the comparison beside the runs.
 
     The runs go to a new timestamped folder under ``output.folder``, or to ``folder`` (which
-    must not exist yet; a sweep names its runs' folders by run id).
+    must not exist yet).
     """
     if folder is None:
         folder = new_invocation_folder(scenario.output.folder, scenario.name)
@@ -129,96 +115,46 @@ def run_scenario(
     network_file = network_file_for(scenario, folder)
     labels = [dispatcher_label(d) for d in scenario.dispatchers]
     resolved = scenario.resolved()
-    duration = scenario.simulation.duration_s
+    tasks = [Task(label, resolved, label, str(network_file), folder / label) for label in labels]
     summaries: dict[str, dict[str, Any]] = {}
-    context = mp.get_context("spawn")
-    with context.Manager() as manager:
-        progress_queue = manager.Queue()
-        bars = {
-            label: tqdm(
-                total=duration,
-                desc=f"{label:>14}",
-                unit="sim s",
-                position=i,
-                disable=not show_progress,
-                leave=True,
-                bar_format="{desc} {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} sim s "
-                "[{elapsed}<{remaining}]",
-            )
-            for i, label in enumerate(labels)
-        }
-        try:
-            _run_all(
-                context,
-                jobs,
-                labels,
-                resolved,
-                network_file,
-                folder,
-                progress_queue,
-                bars,
-                summaries,
-            )
-        except KeyboardInterrupt:
-            raise BatchInterrupted(folder) from None
-        finally:
-            for bar in bars.values():
-                bar.close()
+    bars = {
+        label: tqdm(
+            total=scenario.simulation.duration_s,
+            desc=f"{label:>14}",
+            unit="sim s",
+            position=i,
+            disable=not show_progress,
+            leave=True,
+            bar_format=RUN_BAR_FORMAT,
+        )
+        for i, label in enumerate(labels)
+    }
 
-    table = comparison_table(summaries)
-    table.to_csv(folder / "comparison.csv")
-    (folder / "comparison.md").write_text(comparison_markdown(summaries) + "\n", encoding="utf-8")
-    plot_comparison(folder, labels)
-    plot_dispatch_figures(folder, labels)
+    def progress(key: str, elapsed_s: float) -> None:
+        bars[key].update(elapsed_s - bars[key].n)
+
+    def done(task: Task, summary: dict[str, Any]) -> None:
+        summaries[task.label] = summary
+
+    try:
+        LocalExecutor(max(1, jobs)).run(tasks, progress, done)
+    except KeyboardInterrupt:
+        raise BatchInterrupted(folder) from None
+    finally:
+        for bar in bars.values():
+            bar.close()
+    summaries = {label: summaries[label] for label in labels}
+    write_comparison(folder, summaries)
     return BatchResult(folder=folder, summaries=summaries)
 
 
-def _run_all(
-    context: Any,
-    jobs: int,
-    labels: list[str],
-    resolved: dict[str, Any],
-    network_file: Path,
-    folder: Path,
-    progress_queue: Any,
-    bars: dict[str, tqdm],
-    summaries: dict[str, dict[str, Any]],
-) -> None:
-    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=context) as pool:
-        futures: dict[str, Future[dict[str, Any]]] = {
-            label: pool.submit(
-                _child, resolved, label, str(network_file), str(folder / label), progress_queue
-            )
-            for label in labels
-        }
-        while not all(f.done() for f in futures.values()):
-            _drain(progress_queue, bars, timeout=0.2)
-        _drain(progress_queue, bars, timeout=0.0)
-        for label, future in futures.items():
-            try:
-                summaries[label] = future.result()
-            except Exception as exc:  # the process itself died (not a failed run)
-                summaries[label] = {
-                    "dispatcher": label,
-                    "status": "failed",
-                    "reason": f"run process died: {exc!r}",
-                }
-
-
-def _drain(progress_queue: Any, bars: dict[str, tqdm], timeout: float) -> None:
-    try:
-        label, elapsed = (
-            progress_queue.get(timeout=timeout) if timeout else progress_queue.get_nowait()
-        )
-    except queue_module.Empty:
-        return
-    while True:
-        bar = bars[label]
-        bar.update(elapsed - bar.n)
-        try:
-            label, elapsed = progress_queue.get_nowait()
-        except queue_module.Empty:
-            return
+def write_comparison(folder: Path, summaries: dict[str, dict[str, Any]]) -> None:
+    """``comparison.csv``, ``comparison.md`` and the comparison figures beside the runs."""
+    labels = list(summaries)
+    comparison_table(summaries).to_csv(folder / "comparison.csv")
+    (folder / "comparison.md").write_text(comparison_markdown(summaries) + "\n", encoding="utf-8")
+    plot_comparison(folder, labels)
+    plot_dispatch_figures(folder, labels)
 
 
 def _format(value: Any, fmt: str) -> str:

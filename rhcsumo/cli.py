@@ -1,4 +1,4 @@
-"""Command line: ``python -m rhcsumo run|validate|sweep|learn-demand|solve|build-network ...``.
+"""Command line: ``python -m rhcsumo run|validate|sweep|report|learn-demand|solve|build-network``.
 
 User errors print one line and exit with status 2; ``--debug`` shows the traceback instead.
 """
@@ -6,6 +6,7 @@ User errors print one line and exit with status 2; ``--debug`` shows the traceba
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -54,7 +55,25 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--jobs", "-j", type=int, default=None, help="dispatcher runs at once (default: CPUs)"
     )
+    sweep.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local: processes on this machine (default); dask: a dask.distributed cluster",
+    )
+    sweep.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="the Dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)",
+    )
     sweep.add_argument("--no-progress", action="store_true", help="do not show progress bars")
+
+    report = commands.add_parser(
+        "report", help="write report.md and report-*.png from a sweep's results folder"
+    )
+    report.add_argument(
+        "results", metavar="RESULTS_DIR", help="a sweep's results folder (with results.parquet)"
+    )
 
     learn = commands.add_parser(
         "learn-demand",
@@ -137,22 +156,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import os
 
+    from rhcsumo.executors import DaskExecutor, LocalExecutor
     from rhcsumo.sweep import load_sweep, run_sweep
 
     if args.jobs is not None and args.jobs < 1:
         raise RhcsumoError(f"--jobs must be >= 1 (got {args.jobs})")
+    if (args.executor == "dask") != (args.scheduler is not None):
+        raise RhcsumoError("--executor dask needs --scheduler ADDRESS, and --scheduler needs it")
+    if args.executor == "dask" and args.jobs is not None:
+        raise RhcsumoError("--jobs is for the local executor; Dask workers set their --nthreads")
     runs = load_sweep(args.sweep)
-    folder = runs[0].scenario.output.folder / Path(args.sweep).stem
-    result = run_sweep(
-        runs, folder, jobs=args.jobs or os.cpu_count() or 1, show_progress=not args.no_progress
+    executor = (
+        DaskExecutor(args.scheduler)
+        if args.executor == "dask"
+        else LocalExecutor(args.jobs or os.cpu_count() or 1)
     )
-    failed = int((result.table["status"] != "completed").sum())
+    folder = runs[0].scenario.output.folder / Path(args.sweep).stem
+    result = run_sweep(runs, folder, executor, show_progress=not args.no_progress)
+    failed = int((result.table["status"] != "completed").sum()) if len(result.table) else 0
     print(
-        f"{len(runs)} runs: {result.ran} ran, {result.skipped} already complete; "
-        f"{failed} dispatcher run(s) not completed"
+        f"{len(runs)} runs: {result.ran} dispatcher run(s) done now, {result.reused} "
+        f"already complete; {failed} not completed"
     )
     print(f"results: {folder / 'results.parquet'} (and results.csv)")
     return 0 if failed == 0 else 1
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from rhcsumo.report import write_report
+
+    report = write_report(args.results)
+    print(f"report: {report.path}")
+    for figure in report.figures:
+        print(f"figure: {figure}")
+    return 0
 
 
 def _cmd_learn_demand(args: argparse.Namespace) -> int:
@@ -192,6 +229,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {
@@ -199,14 +240,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         "validate": _cmd_validate,
         "learn-demand": _cmd_learn_demand,
         "sweep": _cmd_sweep,
+        "report": _cmd_report,
         "solve": _cmd_solve,
         "build-network": _cmd_build_network,
     }
     from rhcsumo.batch import BatchInterrupted
+    from rhcsumo.sweep import SweepInterrupted
 
+    # SIGTERM (a batch system ending the job, `kill`) stops as gracefully as Ctrl-C does
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return handlers[args.command](args)
-    except BatchInterrupted as exc:
+    except (BatchInterrupted, SweepInterrupted) as exc:
         print(str(exc), file=sys.stderr)
         return 130
     except RhcsumoError as exc:
@@ -217,6 +262,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -390,7 +390,9 @@ class HistoryConfig(_Strict):
 
     ``slot_s`` is the paper's t1 (requests and drop-offs per slot); ``mobility_slot_s`` is t2
     (the mobility matrix per slot), by default ``dispatch.period_s``. ``model`` is the model file
-    written by ``learn-demand`` (default ``<output.folder>/<name>-history/demand-model.npz``).
+    written by ``learn-demand`` (default ``<output.folder>/<name>-history/demand-model.npz``), or
+    ``auto``: learned from ``traces`` for the run's own regions and t2 and cached in
+    ``cache_dir`` (what a sweep over regions or ``dispatch.period_s`` needs).
     """
 
     traces: ScenarioPath = Field(default_factory=lambda: DEFAULT_TRACES)
@@ -404,7 +406,7 @@ class HistoryConfig(_Strict):
     seed: int = Field(0, ge=0, lt=2**31)
     min_day_share: float = Field(0.75, ge=0, le=1)
     cross_validate: bool = True
-    model: ScenarioPath | None = None
+    model: Literal["auto"] | ScenarioPath | None = None
 
     @model_validator(mode="after")
     def _slots(self) -> HistoryConfig:
@@ -429,7 +431,10 @@ class HistoryScenario(_Strict):
 
     @property
     def model_path(self) -> Path:
-        return self.history.model or self.history_folder / "demand-model.npz"
+        """The model file ``learn-demand`` writes and a run reads (``auto``: see
+        :func:`rhcsumo.learn_demand.cached_model`, which a run uses instead)."""
+        model = self.history.model
+        return model if isinstance(model, Path) else self.history_folder / "demand-model.npz"
 
     def mobility_slot_s(self) -> int:
         """t2 of the mobility matrix: history.mobility_slot_s, else dispatch.period_s."""

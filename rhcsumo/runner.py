@@ -245,7 +245,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     from rhcsumo import history
     from rhcsumo.geo import GeoNetwork, XYRegions
     from rhcsumo.learn import DemandModel
-    from rhcsumo.learn_demand import build_partition
+    from rhcsumo.learn_demand import build_partition, cached_model
     from rhcsumo.trace_demand import model_requests, trace_fleet, trace_requests
     from rhcsumo.traces import load_traces
 
@@ -279,6 +279,11 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         )
         source = "trace"
     else:
+        if scenario.history.model == "auto":
+            raise ConfigError(
+                "history.model: auto learns the model from the traces, which are unavailable; "
+                "give a model file learned by learn-demand instead"
+            )
         model = DemandModel.load(scenario.model_path)
         lonlat = model.regions()
         if scenario.regions.kind != "kmeans":  # k-means centres come with the model
@@ -300,8 +305,13 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     kinds = _rhc_kinds(scenario)
     if kinds:
         if traces is not None:  # else the model was loaded for the requests above
-            model = DemandModel.load(scenario.model_path)
-            _check_model_regions(model, lonlat, scenario.model_path)
+            model_file = (
+                cached_model(regions_scenario)
+                if scenario.history.model == "auto"
+                else scenario.model_path
+            )
+            model = DemandModel.load(model_file)
+            _check_model_regions(model, lonlat, model_file)
         forecast = _model_forecast(model, demand.date)
         if "rhc-oracle" in kinds:
             if traces is None:

@@ -3,6 +3,8 @@
 A sweep file::
 
     base: sf-north-short.yaml          # a scenario file, relative to the sweep file
+    set:                               # optional: values changed in the base for every run
+      simulation.end_s: 64800
     mode: product                      # every combination (default), or zip: the i-th values
     axes:
       dispatchers.2.beta_per_km: [0, 0.005, 0.02]
@@ -18,10 +20,11 @@ A run's id is the first 12 hex digits of the SHA-256 of its resolved scenario as
 (sorted keys) without ``output``: the same parameters give the same id on any machine, so a
 rerun can skip what is done.
 
-``python -m rhcsumo sweep SWEEP.yaml [--jobs N]`` runs the scenarios one after another (each
-one's dispatchers in parallel, one process each) into ``<base output.folder>/<sweep name>/<run
-id>/`` and skips runs that are complete (:func:`run_sweep`). A Dask executor and the report
-are not built yet.
+``python -m rhcsumo sweep SWEEP.yaml [--jobs N | --executor dask --scheduler ADDR]`` runs
+every dispatcher of every run as a task of its own (one process each, :mod:`rhcsumo.executors`)
+into ``<base output.folder>/<sweep name>/<run id>/<dispatcher>/``, skips what is complete, and
+writes ``results.parquet`` / ``results.csv`` (:func:`run_sweep`); ``python -m rhcsumo report``
+turns those into figures (:mod:`rhcsumo.report`).
 """
 
 from __future__ import annotations
@@ -29,8 +32,9 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass
-from datetime import UTC, datetime
+from datetime import UTC, date, datetime
 from pathlib import Path
 from typing import Any
 
@@ -38,14 +42,18 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from rhcsumo.batch import RUN_BAR_FORMAT, write_comparison
 from rhcsumo.config import (
     Scenario,
+    dispatcher_label,
     parse_override,
     read_yaml,
     set_value,
     validate_scenario,
 )
-from rhcsumo.errors import ConfigError
+from rhcsumo.errors import ConfigError, RhcsumoError
+from rhcsumo.executors import SUMMARY, DaskExecutor, LocalExecutor, Task
+from rhcsumo.files import write_json, write_parquet
 
 MODES = ("product", "zip")
 
@@ -59,13 +67,24 @@ class Run:
     run_id: str
 
 
+def _plain(value: Any) -> Any:
+    """YAML's dates as ISO text (as the scenario keeps them), so parameters are plain JSON."""
+    if isinstance(value, datetime | date):
+        return value.isoformat()
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def axis_values(key: str, spec: Any, source: str) -> list[Any]:
     """The values of one axis: a non-empty list, or a range mapping (see the module doc)."""
     where = f"{source}: axes.{key}"
     if isinstance(spec, list):
         if not spec:
             raise ConfigError(f"{where}: an axis needs at least one value")
-        return spec
+        return [_plain(value) for value in spec]
     if not isinstance(spec, dict):
         raise ConfigError(f"{where}: expected a list of values or a range {{start, stop, ...}}")
     unknown = sorted(set(spec) - {"start", "stop", "step", "num"})
@@ -149,13 +168,21 @@ def load_sweep(path: str | Path) -> list[Run]:
     """Read a sweep file and expand it (every run validated before any starts)."""
     path = Path(path)
     data = read_yaml(path)
-    unknown = sorted(set(data) - {"base", "axes", "mode"})
+    unknown = sorted(set(data) - {"base", "set", "axes", "mode"})
     if unknown:
-        raise ConfigError(f"{path}: unknown key(s) {', '.join(unknown)}; allowed: base, axes, mode")
+        raise ConfigError(
+            f"{path}: unknown key(s) {', '.join(unknown)}; allowed: base, set, axes, mode"
+        )
     if "base" not in data or "axes" not in data:
         raise ConfigError(f"{path}: a sweep needs 'base' (a scenario file) and 'axes'")
     base_path = (path.resolve().parent / str(data["base"])).resolve()
     base = read_yaml(base_path)
+    fixed = data.get("set") or {}
+    if not isinstance(fixed, dict):
+        raise ConfigError(f"{path}: set must be a mapping of key paths to values")
+    for key, value in fixed.items():
+        key_path, _ = parse_override(f"{key}=0")
+        base = set_value(base, key_path, value, f"{path}: set.{key}")
     return expand(base, data["axes"], data.get("mode", "product"), str(path), base_path.parent)
 
 
@@ -175,6 +202,7 @@ TABLE_METRICS = (
     "to_pickup_km",
     "occupied_km",
     "mismatch_mean",
+    "taxis",
     "mean_speed_mps",
     "taxi_mean_speed_mps",
     "background_mean_speed_mps",
@@ -186,12 +214,23 @@ TABLE_METRICS = (
 )
 
 
+class SweepInterrupted(RhcsumoError):
+    """Ctrl-C during a sweep: finished runs are kept, the ones in flight recorded what they had."""
+
+    def __init__(self, folder: Path) -> None:
+        super().__init__(
+            f"interrupted; finished runs are kept in {folder}, and running the sweep again "
+            "continues with the rest"
+        )
+        self.folder = folder
+
+
 @dataclass(frozen=True)
 class SweepResult:
     folder: Path
     table: pd.DataFrame
-    ran: int
-    skipped: int
+    ran: int  # dispatcher runs done by this call
+    reused: int  # dispatcher runs found complete and not done again
 
 
 def _cell(value: Any) -> Any:
@@ -199,54 +238,199 @@ def _cell(value: Any) -> Any:
     return json.dumps(value) if isinstance(value, list | dict) else value
 
 
+def context_columns(scenario: Scenario, label: str) -> dict[str, Any]:
+    """What identifies a dispatcher run beyond the swept keys (the report groups by these)."""
+    cfg = next(d for d in scenario.dispatchers if dispatcher_label(d) == label)
+    regions = scenario.regions
+    shape = {
+        "grid": lambda: f"{regions.rows}x{regions.cols}",
+        "kmeans": lambda: f"kmeans{regions.kmeans}",
+        "geojson": lambda: f"geojson{regions.n}",
+    }[regions.kind]()
+    return {
+        "kind": cfg.kind,
+        "date": getattr(scenario.demand, "date", None),
+        "seed": scenario.simulation.seed,
+        "begin_s": scenario.simulation.begin_s,
+        "end_s": scenario.simulation.end_s,
+        "period_s": scenario.dispatch.period_s,
+        "regions": shape,
+        "n_regions": regions.n,
+        "beta_per_km": getattr(cfg, "beta_per_km", math.nan),
+        "alpha_m": getattr(cfg, "alpha_m", math.nan),
+        "horizon_steps": getattr(cfg, "horizon_steps", math.nan),
+    }
+
+
+def completed_summary(run_dir: Path) -> dict[str, Any] | None:
+    """The summary of a dispatcher run that completed, else None (missing, failed, half-written:
+    ``summary.json`` is the last file a run writes, atomically)."""
+    try:
+        summary = json.loads((run_dir / SUMMARY).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return summary if summary.get("status") == "completed" else None
+
+
+def _stamp() -> str:
+    return datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+
+
 def run_sweep(
-    runs: list[Run], folder: Path, jobs: int = 1, show_progress: bool = True
+    runs: list[Run],
+    folder: Path,
+    executor: LocalExecutor | DaskExecutor,
+    show_progress: bool = True,
 ) -> SweepResult:
-    """Run what is not complete yet, one scenario after another (its dispatchers in parallel).
+    """Run every dispatcher run of the sweep that is not complete yet; write the results table.
 
-    A run is complete when ``<folder>/<run id>/complete.json`` exists; it is written atomically
-    after every dispatcher of the run completed, so a killed sweep loses only the run in flight.
-    A run folder without it (killed, or a dispatcher failed) is moved aside to
-    ``<run id>.incomplete-<UTC time>`` (never deleted) and the run is done again.
+    Layout: ``<folder>/<run id>/<dispatcher>/`` per dispatcher run, with the run's comparison in
+    ``<folder>/<run id>/`` and ``complete.json`` there once every dispatcher of the run
+    completed. A dispatcher run counts as done when its ``summary.json`` says completed; any
+    other folder of it (killed, failed, interrupted) is moved aside to
+    ``<dispatcher>.incomplete-<UTC time>`` (never deleted) and the run is done again. A killed
+    sweep therefore loses only the dispatcher runs in flight.
     """
-    from rhcsumo.batch import run_scenario
-    from rhcsumo.files import write_json, write_parquet
-
     folder.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, Any]] = []
-    ran = skipped = 0
-    bar = tqdm(total=len(runs), desc="sweep", unit="run", disable=not show_progress)
+    by_run = {run.run_id: run for run in runs}
+    labels = {run.run_id: [dispatcher_label(d) for d in run.scenario.dispatchers] for run in runs}
+    summaries: dict[str, dict[str, dict[str, Any]]] = {run.run_id: {} for run in runs}
+    tasks: list[Task] = []
     for run in runs:
         target = folder / run.run_id
         marker = target / COMPLETE
         if marker.is_file():
-            summaries = json.loads(marker.read_text(encoding="utf-8"))["summaries"]
-            skipped += 1
-        else:
-            if target.exists():
-                stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-                target.rename(folder / f"{run.run_id}.incomplete-{stamp}")
-            result = run_scenario(run.scenario, jobs=jobs, show_progress=False, folder=target)
-            summaries = result.summaries
-            if result.all_completed:
-                write_json(
-                    marker, {"run_id": run.run_id, "params": run.params, "summaries": summaries}
+            summaries[run.run_id] = json.loads(marker.read_text(encoding="utf-8"))["summaries"]
+            continue
+        target.mkdir(exist_ok=True)
+        network = run.scenario.network.path
+        resolved = run.scenario.resolved()
+        for label in labels[run.run_id]:
+            run_dir = target / label
+            done = completed_summary(run_dir)
+            if done is not None:
+                summaries[run.run_id][label] = done
+                continue
+            if run_dir.exists():
+                run_dir.rename(target / f"{label}.incomplete-{_stamp()}")
+            tasks.append(
+                Task(
+                    f"{run.run_id}/{label}",
+                    resolved,
+                    label,
+                    None if network is None else str(network),
+                    run_dir,
                 )
-            ran += 1
-        for label, summary in summaries.items():
+            )
+    reused = sum(len(s) for s in summaries.values())
+    for run_id_ in {task.key.split("/")[0] for task in tasks}:
+        write_json(folder / run_id_ / "params.json", {"params": by_run[run_id_].params})
+
+    progress = _SweepProgress(len(tasks), runs[0].scenario.simulation.duration_s, show_progress)
+
+    def done(task: Task, summary: dict[str, Any]) -> None:
+        rid = task.key.split("/")[0]
+        summaries[rid][task.label] = summary
+        progress.finished(task.key, summary.get("status", "failed"))
+        if len(summaries[rid]) == len(labels[rid]):
+            _finish_run(by_run[rid], folder / rid, labels[rid], summaries[rid])
+
+    try:
+        executor.run(tasks, progress.update, done)
+    except KeyboardInterrupt:
+        write_results(folder, runs, summaries)
+        raise SweepInterrupted(folder) from None
+    finally:
+        progress.close()
+    table = write_results(folder, runs, summaries)
+    return SweepResult(folder, table, ran=len(tasks), reused=reused)
+
+
+def _finish_run(
+    run: Run, target: Path, labels: list[str], summaries: dict[str, dict[str, Any]]
+) -> None:
+    """A run whose dispatchers all ended: its comparison, and ``complete.json`` if all completed."""
+    ordered = {label: summaries[label] for label in labels}
+    write_comparison(target, ordered)
+    if all(s.get("status") == "completed" for s in ordered.values()):
+        write_json(
+            target / COMPLETE, {"run_id": run.run_id, "params": run.params, "summaries": ordered}
+        )
+
+
+def results_table(runs: list[Run], summaries: dict[str, dict[str, dict[str, Any]]]) -> pd.DataFrame:
+    """One row per dispatcher run that has a summary: parameters, context and metrics."""
+    rows: list[dict[str, Any]] = []
+    for run in runs:
+        for label in (dispatcher_label(d) for d in run.scenario.dispatchers):
+            summary = summaries.get(run.run_id, {}).get(label)
+            if summary is None:
+                continue
             rows.append(
                 {
                     "run_id": run.run_id,
-                    **{key: _cell(value) for key, value in run.params.items()},
                     "dispatcher": label,
+                    "folder": f"{run.run_id}/{label}",
+                    **{key: _cell(value) for key, value in run.params.items()},
+                    **context_columns(run.scenario, label),
                     **{key: summary.get(key) for key in TABLE_METRICS},
                 }
             )
-        bar.update()
-    bar.close()
-    table = pd.DataFrame(rows)
+    return pd.DataFrame(rows)
+
+
+def write_results(
+    folder: Path, runs: list[Run], summaries: dict[str, dict[str, dict[str, Any]]]
+) -> pd.DataFrame:
+    """``results.parquet`` and ``results.csv`` in ``folder``, each written atomically."""
+    table = results_table(runs, summaries)
     write_parquet(folder / "results.parquet", table)
     tmp = folder / "results.csv.tmp"
     table.to_csv(tmp, index=False)
     tmp.replace(folder / "results.csv")
-    return SweepResult(folder, table, ran, skipped)
+    return table
+
+
+class _SweepProgress:
+    """A bar for the sweep (dispatcher runs done) and one per run in flight (simulated time)."""
+
+    def __init__(self, total: int, duration_s: float, show: bool) -> None:
+        self.show = show
+        self.duration_s = duration_s
+        self.overall = tqdm(total=total, desc="sweep", unit="run", disable=not show, position=0)
+        self.bars: dict[str, tqdm] = {}
+        self.free: list[int] = []
+        self.positions: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+
+    def update(self, key: str, elapsed_s: float) -> None:
+        bar = self.bars.get(key)
+        if bar is None:
+            position = self.free.pop(0) if self.free else len(self.bars) + 1
+            bar = tqdm(
+                total=self.duration_s,
+                desc=f"{key:>24}",
+                unit="sim s",
+                position=position,
+                leave=False,
+                disable=not self.show,
+                bar_format=RUN_BAR_FORMAT,
+            )
+            self.bars[key] = bar
+            self.positions[key] = position
+        bar.update(elapsed_s - bar.n)
+
+    def finished(self, key: str, status: str) -> None:
+        bar = self.bars.pop(key, None)
+        if bar is not None:
+            self.free.append(self.positions.pop(key))
+            self.free.sort()
+            bar.close()
+        self.counts[status] = self.counts.get(status, 0) + 1
+        self.overall.set_postfix(self.counts, refresh=False)
+        self.overall.update()
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+        self.overall.close()

@@ -330,3 +330,54 @@ def test_geojson_regions_are_read_at_validation(tmp_path: Path):
     geo.write_text("{not json")
     with pytest.raises(ConfigError, match=r"r\.geojson"):
         load_history_scenario(path)
+
+
+@needs_real_data
+def test_history_model_auto_learns_once_per_partition_and_t2(tmp_path: Path):
+    import os
+
+    from rhcsumo.config import HistoryScenario
+    from rhcsumo.learn_demand import cached_model
+    from rhcsumo.traces import find_trace_files
+
+    traces = tmp_path / "traces"
+    traces.mkdir()
+    for f in find_trace_files(REAL)[:6]:
+        (traces / f.path.name).symlink_to(f.path)
+
+    def scenario(grid: list[int], period_s: float = 600) -> HistoryScenario:
+        return HistoryScenario.model_validate(
+            {
+                "name": "auto",
+                "regions": {"grid": grid, "bbox": [-122.52, 37.70, -122.35, 37.82]},
+                "dispatch": {"period_s": period_s},
+                "history": {
+                    "traces": str(traces),
+                    "cache_dir": str(tmp_path / "cache"),
+                    "bootstrap": 20,
+                    "model": "auto",
+                },
+            }
+        )
+
+    first = cached_model(scenario([2, 2]))
+    model = DemandModel.load(first)
+    assert model.partition == GridPartition(-122.52, 37.70, -122.35, 37.82, 2, 2).to_dict()
+    assert model.mobility_slot_s == 600
+    stamp = first.stat().st_mtime_ns
+    assert cached_model(scenario([2, 2])) == first and first.stat().st_mtime_ns == stamp
+    other = cached_model(scenario([3, 3]))
+    assert other != first and DemandModel.load(other).partition["cols"] == 3
+    slower = cached_model(scenario([2, 2], period_s=1800))
+    assert slower not in (first, other) and DemandModel.load(slower).mobility_slot_s == 1800
+    # a changed trace file is a new model
+    link = next(traces.iterdir())
+    target = link.resolve()
+    link.unlink()
+    (traces / link.name).write_bytes(target.read_bytes())
+    os.utime(traces / link.name, ns=(1, 1))
+    assert cached_model(scenario([2, 2])) != first
+    base = scenario([2, 2])
+    missing = base.history.model_copy(update={"traces": tmp_path / "missing"})
+    with pytest.raises(ConfigError, match="cannot be read"):
+        cached_model(base.model_copy(update={"history": missing}))
