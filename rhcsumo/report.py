@@ -46,6 +46,7 @@ PARAMS = (
 # What a no-dispatch row shares with the rows it is the reference of.
 CONTEXT = ("begin_s", "end_s", "period_s", "regions")
 REFERENCE_KIND = "none"
+HISTORICAL_KIND = "historical"  # what the traces show: the paper's "without dispatch"
 IDENTITY = ("run_id", "dispatcher", "kind", "folder")
 REQUIRED = (*IDENTITY, "status", *REPLICATE, *PARAMS, "idle_km", "mismatch_mean", "wait_mean_s")
 SUMMARY = ("idle_km", "mismatch_mean", "wait_mean_s", "service_rate")
@@ -71,7 +72,7 @@ def _prepare(table: pd.DataFrame, source: str = "results table") -> pd.DataFrame
             f"{source}: lacks column(s) {', '.join(missing)}; rerun the sweep with this version"
         )
     t = table.copy()
-    for name in (*PARAMS, *SUMMARY, "wall_time_s"):
+    for name in (*PARAMS, *SUMMARY, "wall_time_s", "vacant_km", "to_pickup_km"):
         if name != "regions":
             t[name] = pd.to_numeric(t[name], errors="coerce") if name in t else np.nan
     t["slots"] = (t["end_s"] - t["begin_s"]) / t["period_s"]
@@ -245,11 +246,13 @@ def _swept(rows: pd.DataFrame, x: str, params: list[str], exclude: Iterable[str]
     return rows[values >= 2]
 
 
-def _reference(done: pd.DataFrame, rows: pd.DataFrame, params: list[str]) -> pd.DataFrame:
-    """The completed no-dispatch rows with the window, t2, regions (and hidden parameters) of
-    ``rows``."""
+def _reference(
+    done: pd.DataFrame, rows: pd.DataFrame, params: list[str], kind: str = REFERENCE_KIND
+) -> pd.DataFrame:
+    """The completed no-dispatch rows (or those of ``kind``) with the window, t2, regions (and
+    hidden parameters) of ``rows``."""
     context = [*CONTEXT, *(p for p in params if p not in PARAMS)]
-    reference = done[done["kind"] == REFERENCE_KIND]
+    reference = done[done["kind"] == kind]
     return reference.merge(rows[context].drop_duplicates(), on=context)
 
 
@@ -276,15 +279,21 @@ def beta_table(table: pd.DataFrame) -> pd.DataFrame:
         columns = [(f"β={b:g}", b, rows[rows["beta_per_km"] == b]) for b in betas]
         if not reference.empty:
             columns.append(("no dispatch", max(betas), reference))
+        traces = _reference(done, rows, params, kind=HISTORICAL_KIND)
+        if not traces.empty:
+            columns.append(("historical (traces)", max(betas), traces))
         for name, beta, part in columns:
             part = part.assign(total_cost=part["mismatch_mean"] + beta * part["idle_km_per_slot"])
             quantities = {
                 "mismatch": _stats(part, "mismatch_mean"),
                 "idle_km": _stats(part, "idle_km"),
+                "vacant_km": _stats(part, "vacant_km"),
+                "to_pickup_km": _stats(part, "to_pickup_km"),
+                "wait_mean_s": _stats(part, "wait_mean_s"),
                 "idle_km_per_slot": _stats(part, "idle_km_per_slot"),
                 "total_cost": _stats(part, "total_cost"),
             }
-            if name != "no dispatch" and not reference.empty:
+            if name.startswith("β=") and not reference.empty:
                 quantities["mismatch_reduction_pct"] = paired_reduction(
                     part, reference, "mismatch_mean"
                 )
@@ -528,6 +537,9 @@ def _section_overview(s: _Sweep) -> str:
 BETA_ROWS = (
     ("mismatch", MISMATCH, ".3f"),
     ("idle_km", "idle km (fleet total in the window)", ".1f"),
+    ("vacant_km", "  of which sent by the dispatcher (vacant)", ".1f"),
+    ("to_pickup_km", "  of which to pickups", ".1f"),
+    ("wait_mean_s", "mean wait [s]", ".0f"),
     ("idle_km_per_slot", "idle km per slot", ".2f"),
     ("total_cost", "total cost = s/d error + β × idle km per slot", ".3f"),
     ("mismatch_reduction_pct", "s/d error reduction vs no dispatch [%]", ".1f"),
@@ -541,8 +553,11 @@ def _section_beta(s: _Sweep) -> str:
         raise _NotInSweep("needs ≥2 values of beta_per_km among completed rhc rows")
     parts = [
         "β is `beta_per_km`, the weight per km of idle distance against the mismatch. The "
-        "no-dispatch column's total cost uses the largest β swept (as the paper uses its "
-        "largest, β=10). Reductions are paired by seed and date."
+        "no-dispatch and historical columns' total cost uses the largest β swept (as the paper "
+        "uses its largest, β=10). Reductions are paired by seed and date. No dispatch is SUMO "
+        "without rebalancing (vacant taxis wait where they dropped off and are matched to "
+        "requests centrally); historical is what the traces show for the same window and fleet "
+        "(the paper's \"without dispatch\": taxis cruising for street hails), with no waits."
     ]
     for label, part in table.groupby("slice", sort=False):
         columns = list(dict.fromkeys(part["column"]))

@@ -105,6 +105,21 @@ def test_beta_table_means_sds_costs_and_paired_reductions():
     assert table.loc[(b2, "idle_km_reduction_pct"), "mean"] == pytest.approx(
         (80.0 + 50.0) / 2  # 1 - 12/60, 1 - 24/48
     )
+    assert "historical (traces)" not in table.index.get_level_values(0)
+
+
+def test_beta_table_has_the_traces_column_and_the_split_of_idle_km():
+    sweep = beta_sweep()
+    sweep["vacant_km"] = np.where(sweep["kind"] == "rhc", 10.0, 0.0)
+    traces = [row("historical", seed, f"b0s{seed}", idle_km=km) for seed, km in [(1, 90), (2, 70)]]
+    table = cells(beta_table(pd.concat([sweep, pd.DataFrame(traces)], ignore_index=True)))
+    history = "historical (traces)"
+    assert table.loc[(history, "idle_km"), ["mean", "n"]].tolist() == pytest.approx([80.0, 2])
+    # its cost at the largest beta (2): 0.5 + 2 * 90 / 6 and 0.5 + 2 * 70 / 6
+    assert table.loc[(history, "total_cost"), "mean"] == pytest.approx(0.5 + 2 * 80 / 6)
+    assert table.loc[("β=0", "vacant_km"), "mean"] == pytest.approx(10.0)
+    assert table.loc[("no dispatch", "vacant_km"), "mean"] == pytest.approx(0.0)
+    assert (history, "mismatch_reduction_pct") not in table.index
 
 
 def test_aggregate_averages_duplicate_replicates_and_keeps_nan_groups():
