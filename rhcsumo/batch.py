@@ -52,6 +52,8 @@ COMPARISON_ROWS: list[tuple[str, str, str]] = [
     ("time_loss_total_h", "time loss, all [veh h]", "{:.2f}"),
     ("background_time_loss_per_vehicle_s", "  per background car [s]", "{:.0f}"),
     ("teleports", "teleports", "{:d}"),
+    ("teleports_jam", "  of which stuck in a jam (gridlock)", "{:d}"),
+    ("peak_rss_mb", "peak memory [MB]", "{:.0f}"),
     ("wall_time_s", "wall time [s]", "{:.1f}"),
     ("real_time_factor", "real-time factor", "{:.0f}x"),
 ]

@@ -37,7 +37,10 @@ from rhcsumo.errors import ConfigError
 def _resolve_path(value: Any, info: ValidationInfo) -> Any:
     """Turn a string into a Path relative to the scenario file's folder (from the context)."""
     if isinstance(value, str):
-        value = Path(value).expanduser()
+        try:
+            value = Path(value).expanduser()
+        except RuntimeError:  # ~name of a user that does not exist
+            raise ValueError(f"cannot expand the home folder in {value!r}") from None
     if isinstance(value, Path) and not value.is_absolute():
         base = (info.context or {}).get("base_dir")
         if base is not None:
@@ -49,7 +52,8 @@ ScenarioPath = Annotated[Path, BeforeValidator(_resolve_path)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    # allow_inf_nan: a .inf end time or a .nan rate is a mistake, not a value
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class SimulationConfig(_Strict):
@@ -100,7 +104,11 @@ class NetworkConfig(_Strict):
         if self.path is not None:
             if not self.path.name.endswith((".net.xml", ".net.xml.gz")):
                 raise ValueError(f"path must be a .net.xml or .net.xml.gz file (got {self.path})")
-            if not self.path.is_file():
+            try:
+                found = self.path.is_file()
+            except OSError as exc:  # e.g. a name too long for the file system
+                raise ValueError(f"network file {self.path}: {exc.strerror}") from None
+            if not found:
                 raise ValueError(f"network file not found: {self.path}")
         return self
 
@@ -338,7 +346,9 @@ class RhcDispatcherConfig(_Strict):
     - ``rhc-robust``: demand as the bootstrap interval r_hat +- sqrt(V_hat) (Theorem 1).
 
     ``horizon_steps`` is T, ``alpha_m`` the distance a taxi may be sent per step, and
-    ``beta_per_km`` the weight of idle distance against the mismatch J_E.
+    ``beta_per_km`` the weight of idle distance against the mismatch J_E. ``time_budget_s``
+    (default and at most t2) is the wall time a step's solve may take: a solve that needs
+    longer is stopped, counted (``rhc_slow``) and its step keeps the previous orders.
     """
 
     kind: Literal["rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust"]
@@ -348,6 +358,7 @@ class RhcDispatcherConfig(_Strict):
     beta_per_km: float = Field(0.005, ge=0)
     solver: Literal["clarabel", "highs"] = "clarabel"
     match_across_regions: bool = True
+    time_budget_s: float | None = Field(None, gt=0)
 
 
 class HistoricalDispatcherConfig(_Strict):
@@ -494,7 +505,39 @@ class Scenario(HistoryScenario):
                     f"dispatch.{key} ({value:g} s) is shorter than simulation.step_length_s "
                     f"({step:g} s)"
                 )
+        for d in self.dispatchers:
+            budget = getattr(d, "time_budget_s", None)
+            if budget is not None and budget > self.dispatch.period_s:
+                raise ValueError(
+                    f"dispatcher {dispatcher_label(d)}: time_budget_s ({budget:g} s) must be at "
+                    f"most dispatch.period_s ({self.dispatch.period_s:g} s), the time until the "
+                    "next step"
+                )
+        self._check_rhc_period()
         return self
+
+    def _check_rhc_period(self) -> None:
+        """The RHC splits each demand slot t1 into whole dispatch steps t2 (H = t1 / t2): t1 is
+        an hour with Poisson demand (its rates are hourly) and history.slot_s otherwise."""
+        rhc = [dispatcher_label(d) for d in self.dispatchers if d.kind in RHC_KINDS]
+        if not rhc:
+            return
+        period = self.dispatch.period_s
+        if self.demand.kind == "poisson":
+            t1, what = 3600, "an hour (3600 s, t1 of Poisson demand)"
+        else:
+            t1 = self.history.slot_s
+            what = f"history.slot_s ({t1} s, t1)"
+        if period == int(period) and t1 % int(period) == 0:
+            return
+        divisors = [d for d in range(1, t1 + 1) if t1 % d == 0]
+        below = max((d for d in divisors if d < period), default=None)
+        above = min((d for d in divisors if d > period), default=None)
+        choices = " or ".join(str(d) for d in (below, above) if d is not None)
+        raise ValueError(
+            f"dispatch.period_s ({period:g} s, t2) must divide {what} for the RHC "
+            f"dispatcher(s) {', '.join(rhc)}; choose for example {choices}"
+        )
 
     def resolved(self) -> dict[str, Any]:
         """The scenario as plain data with absolute paths: what a run folder records."""
@@ -615,9 +658,10 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
     if not key or any(not part for part in key.split(".")):
         raise ConfigError(f"--set {text!r}: empty key in the path {key!r}")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except (yaml.YAMLError, ValueError) as exc:  # ValueError: e.g. an impossible date
-        raise ConfigError(f"--set {text!r}: the value is not valid YAML ({exc})") from None
+        value = load_yaml_text(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        problem = yaml_problem(exc, raw)
+        raise ConfigError(f"--set {text!r}: the value is not valid YAML {problem}") from None
     path: list[str | int] = [int(p) if p.isdigit() else p for p in key.split(".")]
     return path, value
 
@@ -659,6 +703,41 @@ def set_value(
     return result
 
 
+class _ScenarioLoader(yaml.SafeLoader):
+    """YAML's safe loader, except that a date-like scalar that is no date (``2008-13-01``)
+    stays text, so that validation names its key instead of the parser failing."""
+
+
+def _timestamp_or_text(loader: yaml.SafeLoader, node: yaml.Node) -> Any:
+    try:
+        return yaml.SafeLoader.construct_yaml_timestamp(loader, node)
+    except ValueError:
+        return loader.construct_scalar(node)
+
+
+_ScenarioLoader.add_constructor("tag:yaml.org,2002:timestamp", _timestamp_or_text)
+
+
+def load_yaml_text(text: str) -> Any:
+    """Parse YAML text as a scenario reads it (safe; impossible dates stay text)."""
+    return yaml.load(text, Loader=_ScenarioLoader)
+
+
+def yaml_problem(exc: yaml.YAMLError, text: str = "") -> str:
+    """A YAML error on one line: ``at line L, column C: what`` where the parser knows it."""
+    if isinstance(exc, yaml.reader.ReaderError):  # a character YAML does not allow
+        code = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        position = exc.position
+        line = text.count("\n", 0, position) + 1
+        column = position - text.rfind("\n", 0, position)
+        return f"at line {line}, column {column}: {exc.reason} (#x{code:04x})"
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None)
+    if mark is not None and problem:
+        return f"at line {mark.line + 1}, column {mark.column + 1}: {problem}"
+    return "(" + " ".join(str(exc).split()) + ")"
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
     """Read a YAML mapping; syntax errors name the line and column."""
     try:
@@ -670,13 +749,11 @@ def read_yaml(path: Path) -> dict[str, Any]:
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a UTF-8 text file") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown place"
-        raise ConfigError(f"{path}: invalid YAML at {where}: {exc.problem}") from None
-    except (yaml.YAMLError, ValueError) as exc:  # ValueError: e.g. an impossible date
-        raise ConfigError(f"{path}: invalid YAML ({exc})") from None
+        data = load_yaml_text(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: invalid YAML {yaml_problem(exc, text)}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: invalid YAML: nested too deeply") from None
     if not isinstance(data, dict):
         kind = "empty" if data is None else f"a {type(data).__name__}"
         raise ConfigError(

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import json
+import os
 import platform
 import subprocess
 import sys
@@ -88,6 +91,52 @@ def build_manifest(
         "git": git_state(Path(__file__).resolve().parent),
         "host": platform.node(),
         "platform": platform.platform(),
-        "inputs": {"network": {"path": str(network_file), "sha256": sha256_of(network_file)}},
+        "scenario_sha256": hashlib.sha256(
+            json.dumps(scenario.resolved(), sort_keys=True).encode()
+        ).hexdigest(),
+        "inputs": input_checksums(scenario, network_file, sumo_command),
         "started_at": started_at.isoformat(timespec="seconds"),
     }
+
+
+def _file_entry(path: Path) -> dict[str, Any]:
+    return {"path": str(path), "sha256": sha256_of(path), "bytes": path.stat().st_size}
+
+
+def traces_fingerprint(folder: Path) -> dict[str, Any]:
+    """The trace files by name, size and modification time (hashing their 0.5 GB of content
+    would cost seconds per run; the trace cache is keyed the same way)."""
+    files = sorted(
+        (entry.name, entry.stat().st_size, entry.stat().st_mtime_ns)
+        for entry in os.scandir(folder)
+        if entry.is_file() and entry.name.startswith("new_")
+    )
+    text = ";".join(f"{name}:{size}:{mtime}" for name, size, mtime in files)
+    return {
+        "path": str(folder),
+        "files": len(files),
+        "bytes": sum(size for _, size, _ in files),
+        "fingerprint_sha256": hashlib.sha256(text.encode()).hexdigest(),
+    }
+
+
+def input_checksums(
+    scenario: Scenario, network_file: Path, sumo_command: list[str]
+) -> dict[str, Any]:
+    """SHA-256 of every input file a run read: the network, the learned model, the regions'
+    GeoJSON, the route files handed to SUMO (fleet and background, written by the run), and a
+    fingerprint of the traces. Files that do not exist (a run that failed early) are left out."""
+    inputs: dict[str, Any] = {"network": _file_entry(network_file)}
+    model = scenario.history.model
+    if isinstance(model, Path) and model.is_file():
+        inputs["model"] = _file_entry(model)
+    if scenario.regions.geojson is not None and scenario.regions.geojson.is_file():
+        inputs["regions_geojson"] = _file_entry(scenario.regions.geojson)
+    traces = scenario.history.traces
+    if scenario.demand.kind == "trace" and traces.is_dir():
+        with contextlib.suppress(OSError):
+            inputs["traces"] = traces_fingerprint(traces)
+    if "--route-files" in sumo_command:
+        routes = sumo_command[sumo_command.index("--route-files") + 1]
+        inputs["routes"] = [_file_entry(Path(f)) for f in routes.split(",") if Path(f).is_file()]
+    return inputs

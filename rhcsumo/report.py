@@ -47,6 +47,7 @@ PARAMS = (
 CONTEXT = ("begin_s", "end_s", "period_s", "regions")
 REFERENCE_KIND = "none"
 HISTORICAL_KIND = "historical"  # what the traces show: the paper's "without dispatch"
+REFERENCE_KINDS = (REFERENCE_KIND, HISTORICAL_KIND)
 IDENTITY = ("run_id", "dispatcher", "kind", "folder")
 REQUIRED = (*IDENTITY, "status", *REPLICATE, *PARAMS, "idle_km", "mismatch_mean", "wait_mean_s")
 SUMMARY = ("idle_km", "mismatch_mean", "wait_mean_s", "service_rate")
@@ -738,7 +739,13 @@ def _section_period(s: _Sweep) -> str:
 
 
 MEASURES = ("mismatch_mean", "idle_km")
-ROBUST_PAIRS = (("rhc-robust", "rhc"), ("rhc-robust", "none"), ("rhc", "none"))
+ROBUST_PAIRS = (
+    ("rhc-robust", "rhc"),
+    ("rhc-robust", "none"),
+    ("rhc", "none"),
+    ("rhc-robust", HISTORICAL_KIND),
+    ("rhc", HISTORICAL_KIND),
+)
 
 
 def _section_robust(s: _Sweep) -> str:
@@ -751,7 +758,8 @@ def _section_robust(s: _Sweep) -> str:
         )
     parts, frames = [], []
     for label, part in slices if len(slices) > 1 else [("", slices[0][1])]:
-        part = pd.concat([part, _reference(s.done, part, s.params)], ignore_index=True)
+        references = [_reference(s.done, part, s.params, kind) for kind in REFERENCE_KINDS]
+        part = pd.concat([part, *references], ignore_index=True)
         kinds = {kind: member for kind, member in part.groupby("kind")}
         stats = aggregate(part, ["kind"], ["mismatch_mean", "idle_km"])
         frames.append(stats.assign(slice=label))
@@ -773,7 +781,9 @@ def _section_robust(s: _Sweep) -> str:
         )
     parts.append(
         "Paper (event day 2008-05-31): robust RHC reduces the mismatch by 25% against nominal "
-        "RHC and by 46% against no dispatch; nominal RHC by 28% against no dispatch."
+        "RHC and by 46% against no dispatch; nominal RHC by 28% against no dispatch. The "
+        "paper's no dispatch is the traces' record, `historical` here; `none` is SUMO "
+        "without rebalancing."
     )
     stats = pd.concat(frames, ignore_index=True)
     groups = list(dict.fromkeys(stats["slice"]))

@@ -29,7 +29,7 @@ import pandas as pd
 
 from rhcsumo.config import RhcDispatcherConfig
 from rhcsumo.dispatch import OpenRequest, Orders
-from rhcsumo.errors import InstanceError, SolveError
+from rhcsumo.errors import InfeasibleError, InstanceError, SolveError, SolverLimitError
 from rhcsumo.matching import nearest_vacant
 from rhcsumo.regions import Partition
 from rhcsumo.rhc import Optimizer, make_instance
@@ -115,7 +115,9 @@ class RhcDispatcher:
         self._h1: int | None = None
         self._r = self._r_lo = self._r_hi = None
         self.rows: list[dict[str, Any]] = []
-        self.counts = {"steps": 0, "solved": 0, "failed": 0, "slow": 0, "skipped": 0}
+        self.timings: list[dict[str, float]] = []
+        outcomes = ("solved", "failed", "failed_infeasible", "failed_numerical", "slow", "skipped")
+        self.counts = dict.fromkeys(("steps", *outcomes), 0)
 
     def sumo_options(self) -> list[str]:
         return []
@@ -169,6 +171,7 @@ class RhcDispatcher:
                 "Rtilde": r_steps.sum(axis=1),
             }
         started = time.perf_counter()
+        budget = cfg.time_budget_s or self.period_s
         try:
             instance = make_instance(
                 P0,
@@ -180,28 +183,26 @@ class RhcDispatcher:
                 **robust,
             )
             solution = self.optimizer.solve(
-                instance, label=f"{self.label} at t={now_s:g}", time_limit_s=self.period_s
+                instance, label=f"{self.label} at t={now_s:g}", time_limit_s=budget
             )
+        except SolverLimitError as exc:  # stopped at the time budget: over budget
+            self.timings.append({"time_s": now_s, "solve_s": time.perf_counter() - started})
+            return self._fallback(row, "slow", now_s, exc)
         except (SolveError, InstanceError) as exc:
-            self.counts["failed"] += 1
-            log.warning("%s: RHC step at t=%g failed, orders kept: %s", self.label, now_s, exc)
-            self.rows.append({**row, "status": f"failed: {exc}"})
-            return []
+            self.timings.append({"time_s": now_s, "solve_s": time.perf_counter() - started})
+            cause = "infeasible" if isinstance(exc, InfeasibleError) else "numerical"
+            self.counts[f"failed_{cause}"] += 1
+            return self._fallback(row, "failed", now_s, exc)
         wall = time.perf_counter() - started
+        self.timings.append({"time_s": now_s, "solve_s": wall})
         row.update(
-            solve_s=wall,
             objective=solution.objective,
             J_E=solution.J_E,
             J_D_km=solution.J_D / 1000.0,
             iterations=solution.telemetry.iterations,
         )
-        if wall > self.period_s:
-            self.counts["slow"] += 1
-            log.warning(
-                "%s: RHC step at t=%g took %.1f s > t2; orders kept", self.label, now_s, wall
-            )
-            self.rows.append({**row, "status": "slow"})
-            return []
+        if wall > budget:
+            return self._fallback(row, "slow", now_s, f"took {wall:.2f} s > {budget:g} s")
         self.counts["solved"] += 1
         target = np.argmax(solution.X1_rounded, axis=1)
         if not self.realtime:  # the plan's expected end positions replace GPS for the next step
@@ -224,6 +225,16 @@ class RhcDispatcher:
         )
         self.rows.append(row)
         return orders
+
+    def _fallback(
+        self, row: dict[str, Any], outcome: str, now_s: float, cause: object
+    ) -> list[tuple[str, str, float]]:
+        """A step without a usable plan (``failed`` or ``slow``): counted, logged, and no new
+        repositions; the orders already given stand."""
+        self.counts[outcome] += 1
+        log.warning("%s: RHC step at t=%g %s, orders kept: %s", self.label, now_s, outcome, cause)
+        self.rows.append({**row, "status": f"{outcome}: {cause}"})
+        return []
 
     def match(
         self, fleet: FleetSnapshot, open_requests: list[OpenRequest], busy: set[str]
@@ -257,7 +268,10 @@ class RhcDispatcher:
 
     # ------------------------------------------------------------------ outputs
     def tables(self) -> dict[str, pd.DataFrame]:
-        return {"rhc_steps": pd.DataFrame(self.rows)}
+        """``rhc_steps`` (what each step saw and decided: the same for the same scenario and
+        seed) and ``rhc_timings`` (the wall time of each solve, which is not)."""
+        timings = pd.DataFrame(self.timings, columns=["time_s", "solve_s"])
+        return {"rhc_steps": pd.DataFrame(self.rows), "rhc_timings": timings}
 
     def summary(self) -> dict[str, Any]:
         solved = [r for r in self.rows if r.get("status") == "solved"]
@@ -265,10 +279,12 @@ class RhcDispatcher:
             "rhc_steps": self.counts["steps"],
             "rhc_solved": self.counts["solved"],
             "rhc_failed": self.counts["failed"],
+            "rhc_failed_infeasible": self.counts["failed_infeasible"],
+            "rhc_failed_numerical": self.counts["failed_numerical"],
             "rhc_slow": self.counts["slow"],
             "rhc_skipped": self.counts["skipped"],
-            "rhc_solve_mean_s": float(np.mean([r["solve_s"] for r in solved]))
-            if solved
+            "rhc_solve_mean_s": float(np.mean([t["solve_s"] for t in self.timings]))
+            if self.timings
             else float("nan"),
             "rhc_moved_total": int(sum(r["moved"] for r in solved)),
             "rhc_sent_km": float(sum(r["sent_km"] for r in solved)),

@@ -6,8 +6,13 @@ apply orders, and record a row; every dispatch slot record the supply in each re
 
 Files of a run folder: ``scenario.yaml`` (resolved), ``manifest.json``, ``steps.parquet`` (a row
 per matching period), ``slots.parquet`` (a row per dispatch slot and region), ``requests.parquet``
-(a row per request), ``taxis.parquet`` (a row per taxi), ``summary.json``, ``run.log``, and
-SUMO's own ``sumo.log`` and ``tripinfo.xml``.
+(a row per request), ``taxis.parquet`` (a row per taxi), for RHC ``rhc_steps.parquet`` (a row
+per RHC step), ``summary.json``, ``run.log``, and SUMO's own ``sumo.log`` and ``tripinfo.xml``.
+These are the same for the same scenario and seed; the wall-clock records are kept apart:
+``resources.parquet`` (memory and wall time every ``simulation.progress_interval_s``), for RHC
+``rhc_timings.parquet`` (each solve's wall time), and the summary's ``wall_time_s``,
+``real_time_factor``, ``peak_rss_mb``, ``started_at``, ``finished_at`` and
+``rhc_solve_mean_s`` (:data:`WALL_CLOCK_KEYS`).
 """
 
 from __future__ import annotations
@@ -44,7 +49,14 @@ from rhcsumo.metrics import (
 )
 from rhcsumo.network import RoadNetwork, edges_by_region, load_network
 from rhcsumo.regions import Partition
-from rhcsumo.sim import FleetSnapshot, SumoAdapter, parse_tripinfo, sumo_command, write_fleet_routes
+from rhcsumo.sim import (
+    FleetSnapshot,
+    SumoAdapter,
+    parse_tripinfo,
+    sumo_command,
+    teleport_counts,
+    write_fleet_routes,
+)
 from rhcsumo.states import UNASSIGNED, TaxiState
 from rhcsumo.tracking import RequestTracker
 
@@ -56,7 +68,14 @@ SEED_STREAM_FLEET = 2
 _EPS = 1e-6
 
 # Summary keys that depend on the machine and the clock, not on the scenario and seed.
-WALL_CLOCK_KEYS = ("wall_time_s", "real_time_factor", "peak_rss_mb", "started_at", "finished_at")
+WALL_CLOCK_KEYS = (
+    "wall_time_s",
+    "real_time_factor",
+    "peak_rss_mb",
+    "started_at",
+    "finished_at",
+    "rhc_solve_mean_s",
+)
 
 
 @dataclass(frozen=True)
@@ -413,6 +432,8 @@ class Controller:
         self.slot_vacant: list[np.ndarray] = []
         self.orders_refused = 0
         self.abandoned = 0
+        self.resource_rows: list[dict[str, float]] = []
+        self.wall_start = time.perf_counter()
 
     # ----------------------------------------------------------------- the loop
     def run(self, progress: Callable[[float], None] | None = None) -> None:
@@ -447,11 +468,26 @@ class Controller:
             if matching:
                 self._match(now, fleet)
                 next_match += dispatch.matching_period_s
-            if progress is not None and now >= next_progress - _EPS:
-                progress(now - sim_cfg.begin_s)
+            if now >= next_progress - _EPS:
+                self._record_resources(now)
+                if progress is not None:
+                    progress(now - sim_cfg.begin_s)
                 next_progress += sim_cfg.progress_interval_s
+        self._record_resources(now)
         if progress is not None:
             progress(now - sim_cfg.begin_s)
+
+    def _record_resources(self, now: float) -> None:
+        """Memory and wall time against simulated time (``resources.parquet``): a run whose
+        memory grows without bound shows it here long before it fails."""
+        self.resource_rows.append(
+            {
+                "time_s": now,
+                "wall_s": time.perf_counter() - self.wall_start,
+                "rss_mb": current_rss_mb(),
+                "vehicles_running": self.sim.running_vehicles(),
+            }
+        )
 
     def _add_request(self, row: tuple[Any, ...], depart_s: float) -> None:
         request_id, _, origin_edge, origin_pos_m, destination_edge, *_ = row
@@ -550,8 +586,21 @@ class Controller:
             "slots": slots,
             "requests": self.tracker.table(inputs.requests),
             "taxis": taxis,
+            "resources": pd.DataFrame(
+                self.resource_rows, columns=["time_s", "wall_s", "rss_mb", "vehicles_running"]
+            ),
             **(extra() if extra else {}),
         }
+
+
+def current_rss_mb() -> float:
+    """This process's resident memory now (Linux ``/proc``; elsewhere its peak so far), in MB;
+    libsumo runs in the process, so SUMO's memory is included."""
+    try:
+        resident_pages = int(Path("/proc/self/statm").read_text().split()[1])
+        return resident_pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _mean_speed(vehicles: list[dict[str, Any]]) -> float:
@@ -653,6 +702,7 @@ def run_dispatcher(
     }
     controller: Controller | None = None
     status, reason = "completed", ""
+    stage = "inputs"  # then "simulation": where a failure happened (the summary's failed_in)
     command: list[str] = []
     with _RunLog(run_dir / "run.log"):
         try:
@@ -669,6 +719,7 @@ def run_dispatcher(
                 inputs.network.n_edges,
             )
             dispatcher = make_dispatcher(cfg, scenario, inputs)
+            stage = "simulation"
             fleet_file = run_dir / "fleet.rou.xml"
             fleet = scenario.fleet
             write_fleet_routes(
@@ -710,6 +761,8 @@ def run_dispatcher(
             status, reason = "failed", f"{type(exc).__name__}: {exc}"
             log.exception("run failed with an unexpected error")
         finally:
+            if status == "failed":
+                summary["failed_in"] = stage
             summary.update(_finish(run_dir, controller, status, reason))
             wall = time.perf_counter() - wall_start
             summary.update(
@@ -835,6 +888,7 @@ def _finish(
     extra = getattr(controller.dispatcher, "summary", None)
     if extra:
         out.update(extra())
+    out.update(teleport_counts(run_dir / "sumo.log"))
     out["demand_source"] = controller.inputs.demand_source
     out.update({f"inputs_{key}": value for key, value in controller.inputs.counts.items()})
     return out

@@ -10,6 +10,7 @@ libsumo allows one simulation per process, so a process holds at most one open a
 from __future__ import annotations
 
 import logging
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,6 +93,29 @@ def write_fleet_routes(
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
+# SUMO's warning when it teleports a stuck vehicle, e.g. "Teleporting vehicle 'taxi0011';
+# waited too long (jam), lane='A1A2_0', time=44.00." (or "(yield)", "(wrong lane)", "collision")
+_TELEPORT = re.compile(r"Teleporting vehicle '[^']*'; ([^,]*?)(?:, lane=|, time=|\.?$)")
+TELEPORT_REASONS = {"jam": "jam", "yield": "yield", "wrong lane": "wrong_lane"}
+
+
+def teleport_counts(log_file: Path) -> dict[str, int]:
+    """Teleports by SUMO's reason, from a run's ``sumo.log``: ``teleports_jam`` (a vehicle stuck
+    in a jam for ``--time-to-teleport``: gridlock), ``teleports_yield`` (could not enter a
+    junction), ``teleports_wrong_lane`` (could not change to the lane of its route) and
+    ``teleports_other`` (collisions and the rest). All 0 when there is no log."""
+    counts = {f"teleports_{v}": 0 for v in (*TELEPORT_REASONS.values(), "other")}
+    try:
+        text = log_file.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return counts
+    for match in _TELEPORT.finditer(text):
+        reason = match.group(1)
+        key = next((v for k, v in TELEPORT_REASONS.items() if f"({k})" in reason), "other")
+        counts[f"teleports_{key}"] += 1
+    return counts
+
+
 def sumo_command(
     network: Path,
     route_files: list[Path],
@@ -156,6 +180,8 @@ class SumoAdapter:
         self._subscribed: set[str] = set()
         self._teleports = 0
         self._last_edge = [""] * len(taxi_ids)
+        self._last_xy = np.full((len(taxi_ids), 2), np.nan)
+        self._last_odometer = np.zeros(len(taxi_ids))
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> SumoAdapter:
@@ -250,8 +276,10 @@ class SumoAdapter:
                 i = self._index.get(vid)
                 if i is not None:
                     state[i] = code
-        xy = np.full((n, 2), np.nan)
-        odometer = np.zeros(n)
+        # A taxi that SUMO is teleporting is off the network and has no subscription results
+        # this step: it keeps its last position and odometer (it drives no metre meanwhile).
+        xy = self._last_xy.copy()
+        odometer = self._last_odometer.copy()
         speed = np.zeros(n)
         results = api.vehicle.getAllSubscriptionResults()
         for vid, values in results.items():
@@ -264,6 +292,8 @@ class SumoAdapter:
             road = values[tc.VAR_ROAD_ID]
             if road:
                 self._last_edge[i] = road
+        xy[state == TaxiState.NOT_INSERTED] = np.nan
+        self._last_xy, self._last_odometer = xy, odometer
         return FleetSnapshot(
             time_s=self.time_s,
             ids=self.taxi_ids,

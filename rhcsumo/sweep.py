@@ -208,9 +208,15 @@ TABLE_METRICS = (
     "background_mean_speed_mps",
     "time_loss_total_h",
     "teleports",
+    "teleports_jam",
     "rhc_failed",
+    "rhc_failed_infeasible",
+    "rhc_failed_numerical",
     "rhc_slow",
     "wall_time_s",
+    "peak_rss_mb",
+    "failed_in",
+    "reason",
 )
 
 

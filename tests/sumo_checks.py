@@ -91,3 +91,39 @@ def rhc_failure_experiment(scenario_path: Path, run_dir: Path) -> dict[str, Any]
     rhc.Optimizer.solve = fail  # this process only
     scenario = load_scenario(scenario_path)
     return run_dispatcher(scenario, "rhc", scenario.network.path, run_dir)
+
+
+def numerical_failure_experiment(scenario_path: Path, run_dir: Path) -> dict[str, Any]:
+    """A grid run of ``rhc`` whose solver fails numerically at every solve (cvxpy's
+    SolverError, forced): each step falls back, is counted as numerical, and the run goes on."""
+    import cvxpy as cp
+
+    from rhcsumo.config import load_scenario
+    from rhcsumo.runner import run_dispatcher
+
+    def fail(self: Any, *args: Any, **kwargs: Any) -> Any:
+        raise cp.error.SolverError("forced numerical failure for the test")
+
+    cp.Problem.solve = fail  # this process only
+    scenario = load_scenario(scenario_path)
+    return run_dispatcher(scenario, "rhc", scenario.network.path, run_dir)
+
+
+def sumo_error_experiment(scenario_path: Path, run_dir: Path, fail_at_s: float) -> dict[str, Any]:
+    """A grid run in which SUMO raises an error at ``fail_at_s`` (forced, as a crashed SUMO or a
+    TraCI error would): the run must end ``failed`` with every record up to then on disk."""
+    from rhcsumo import sim
+    from rhcsumo.config import load_scenario
+    from rhcsumo.runner import run_dispatcher
+
+    step = sim.SumoAdapter.step
+
+    def failing_step(self: Any) -> None:
+        if self.time_s >= fail_at_s:
+            raise sim.SimulationError(f"SUMO failed at t={fail_at_s:g}: forced for the test")
+        step(self)
+
+    sim.SumoAdapter.step = failing_step  # this process only
+    scenario = load_scenario(scenario_path)
+    label = scenario.dispatchers[0].name or scenario.dispatchers[0].kind
+    return run_dispatcher(scenario, label, scenario.network.path, run_dir)

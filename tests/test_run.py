@@ -140,7 +140,7 @@ def test_same_scenario_and_seed_give_identical_outputs(tmp_path: Path) -> None:
         sa = json.loads((a / label / "summary.json").read_text())
         sb = json.loads((b / label / "summary.json").read_text())
         for key in WALL_CLOCK_KEYS:
-            sa.pop(key), sb.pop(key)
+            sa.pop(key, None), sb.pop(key, None)
         assert sa == sb
 
 

@@ -1,0 +1,205 @@
+"""Faults: the solver failing in each way, SUMO failing mid-run, teleports, interruption, and
+reproducibility (the same scenario and seed give the same tables). Each run is a real, small
+SUMO run on the generated grid, in a process of its own."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from rhcsumo.runner import WALL_CLOCK_KEYS
+from tests.conftest import GRID_NET, ROOT, in_fresh_process, run_cli, write_scenario
+
+GRID_RHC = f"""
+name: faults
+simulation: {{end_s: 1200, seed: 3}}
+network: {{path: {GRID_NET}}}
+regions: {{grid: [2, 2]}}
+fleet: {{size: 12, placement: per-region, per_region: [0, 0, 0, 12]}}
+demand: {{rate_per_region_per_hour: [30, 0, 0, 0], destination: same-region}}
+dispatch: {{period_s: 300, matching_period_s: 30}}
+dispatchers: [{{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}}]
+"""
+
+
+def _run(tmp_path: Path, text: str, *args: str) -> tuple[subprocess.CompletedProcess, Path]:
+    scenario = write_scenario(tmp_path, text + f"output: {{folder: {tmp_path / 'out'}}}\n")
+    done = run_cli("run", str(scenario), "--no-progress", *args)
+    return done, next((tmp_path / "out").glob("*/*"))
+
+
+# ----------------------------------------------------------------------------- the solver
+
+
+def test_an_infeasible_lp_falls_back_every_step_and_the_run_completes(tmp_path: Path):
+    # alpha of 1 m: no taxi can reach any station, not even its own region's
+    done, folder = _run(tmp_path, GRID_RHC.replace("alpha_m: 3000", "alpha_m: 1"))
+    assert done.returncode == 0, done.stderr
+    s = json.loads((folder / "rhc" / "summary.json").read_text())
+    assert s["status"] == "completed" and s["rhc_steps"] >= 4
+    assert s["rhc_failed_infeasible"] == s["rhc_failed"] == s["rhc_steps"] - s["rhc_skipped"]
+    assert s["rhc_failed_numerical"] == 0 and s["rhc_solved"] == 0
+    assert s["vacant_km"] < 1.0 and s["requests_served"] > 0  # matching went on
+    steps = pd.read_parquet(folder / "rhc" / "rhc_steps.parquet")
+    assert steps["status"].str.startswith("failed: ").all()
+    assert steps["status"].str.contains("infeasible").all()
+
+
+def test_a_numerical_failure_falls_back_and_is_counted(tmp_path: Path):
+    from tests.sumo_checks import numerical_failure_experiment
+
+    scenario = write_scenario(tmp_path, GRID_RHC)
+    s = in_fresh_process(numerical_failure_experiment, scenario, tmp_path / "run")
+    assert s["status"] == "completed" and s["rhc_steps"] >= 4
+    assert s["rhc_failed_numerical"] == s["rhc_failed"] == s["rhc_steps"] >= 4
+    assert s["rhc_failed_infeasible"] == 0 and s["requests_served"] > 0
+
+
+def test_a_solve_over_its_time_budget_is_stopped_counted_and_ignored(tmp_path: Path):
+    slow = GRID_RHC.replace("beta_per_km: 0.001", "beta_per_km: 0.001, time_budget_s: 1.0e-6")
+    done, folder = _run(tmp_path, slow)
+    assert done.returncode == 0, done.stderr
+    s = json.loads((folder / "rhc" / "summary.json").read_text())
+    assert s["status"] == "completed"
+    assert s["rhc_slow"] == s["rhc_steps"] >= 4 and s["rhc_solved"] == s["rhc_failed"] == 0
+    assert s["vacant_km"] < 1.0
+    timings = pd.read_parquet(folder / "rhc" / "rhc_timings.parquet")
+    assert len(timings) == s["rhc_steps"] and (timings["solve_s"] > 0).all()
+
+
+def test_a_time_budget_longer_than_t2_is_refused(tmp_path: Path):
+    from rhcsumo.cli import main
+
+    scenario = write_scenario(
+        tmp_path, GRID_RHC.replace("beta_per_km: 0.001", "beta_per_km: 0.001, time_budget_s: 301")
+    )
+    assert main(["validate", str(scenario)]) == 2
+
+
+# ----------------------------------------------------------------------------- SUMO
+
+
+def test_a_sumo_error_mid_run_fails_the_run_and_keeps_every_record(tmp_path: Path):
+    from tests.sumo_checks import sumo_error_experiment
+
+    scenario = write_scenario(tmp_path, GRID_RHC)
+    s = in_fresh_process(sumo_error_experiment, scenario, tmp_path / "run", 620.0)
+    assert s["status"] == "failed" and s["failed_in"] == "simulation"
+    assert "SUMO failed at t=620: forced" in s["reason"]
+    run = tmp_path / "run"
+    steps = pd.read_parquet(run / "steps.parquet")
+    assert len(steps) == 20 and steps["time_s"].max() == 600  # every 30 s up to the failure
+    assert len(pd.read_parquet(run / "rhc_steps.parquet")) == 3  # at 0, 300 and 600 s
+    assert (run / "requests.parquet").is_file() and (run / "manifest.json").is_file()
+    assert s["requests_total"] > 0 and "idle_km" in s  # the metrics of what was recorded
+
+
+def test_teleports_are_counted_by_reason(tmp_path: Path):
+    jam = GRID_RHC.replace(
+        "simulation: {end_s: 1200, seed: 3}",
+        'simulation: {end_s: 600, seed: 3, sumo_options: ["--time-to-teleport", "2"]}',
+    ).replace("size: 12, placement: per-region, per_region: [0, 0, 0, 12]", "size: 40")
+    jam = jam.replace("[30, 0, 0, 0], destination: same-region", "200")
+    jam = jam.replace("[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]", "[{kind: none}]")
+    done, folder = _run(tmp_path, jam)
+    assert done.returncode == 0, done.stderr
+    s = json.loads((folder / "none" / "summary.json").read_text())
+    reasons = ["teleports_jam", "teleports_yield", "teleports_wrong_lane", "teleports_other"]
+    assert s["teleports"] > 0 and sum(s[k] for k in reasons) == s["teleports"]
+    assert s["teleports_jam"] > 0
+    assert "stuck in a jam (gridlock)" in done.stdout  # in the comparison
+
+
+def test_a_failed_run_does_not_stop_the_other_runs_of_a_sweep(tmp_path: Path):
+    base = GRID_RHC.replace("[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]", "[{kind: none}]")
+    write_scenario(tmp_path, base + f"output: {{folder: {tmp_path / 'out'}}}\n", "base.yaml")
+    sweep = write_scenario(
+        tmp_path,
+        'base: base.yaml\naxes:\n  simulation.sumo_options: [["--no-such-option"], []]\n',
+        "sweep.yaml",
+    )
+    done = run_cli("sweep", str(sweep), "--no-progress")
+    assert done.returncode == 1
+    assert "1 not completed" in done.stdout
+    table = pd.read_parquet(tmp_path / "out" / "sweep" / "results.parquet")
+    assert table["status"].tolist() == ["failed", "completed"]
+    assert table["failed_in"].iloc[0] == "simulation" and table["reason"].iloc[0]
+    markers = sorted(p.parent.name for p in (tmp_path / "out" / "sweep").glob("*/complete.json"))
+    assert markers == [table["run_id"].iloc[1]]
+
+
+# ----------------------------------------------------------------------------- interruption
+
+
+def test_sigterm_during_a_run_writes_what_was_recorded_as_interrupted(tmp_path: Path):
+    longer = GRID_RHC.replace("end_s: 1200", "end_s: 7200")
+    scenario = write_scenario(tmp_path, longer + f"output: {{folder: {tmp_path / 'out'}}}\n")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rhcsumo", "run", str(scenario), "--no-progress"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(tmp_path.glob("out/*/*/rhc/run.log")):
+        time.sleep(0.05)
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (out, err)
+    run = next(tmp_path.glob("out/*/*/rhc"))
+    s = json.loads((run / "summary.json").read_text())
+    assert s["status"] == "interrupted"
+    steps = pd.read_parquet(run / "steps.parquet")
+    assert 0 < len(steps) and steps["time_s"].max() < 7200
+
+
+# ----------------------------------------------------------------------------- reproducibility
+
+DETERMINISTIC = ("steps", "slots", "requests", "taxis", "rhc_steps")
+
+
+def test_the_same_scenario_and_seed_give_identical_tables_and_summaries(tmp_path: Path):
+    two = GRID_RHC.replace(
+        "dispatchers: [{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
+        "dispatchers: [{kind: none}, {kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
+    )
+    scenario = write_scenario(tmp_path, two + f"output: {{folder: {tmp_path / 'out'}}}\n")
+    for _ in range(2):
+        done = run_cli("run", str(scenario), "--no-progress", "-j", "2")
+        assert done.returncode == 0, done.stderr
+    first, second = sorted((tmp_path / "out" / "faults").iterdir())
+    for label in ("none", "rhc"):
+        a, b = first / label, second / label
+        for name in DETERMINISTIC:
+            if (a / f"{name}.parquet").is_file():
+                same = (a / f"{name}.parquet").read_bytes() == (b / f"{name}.parquet").read_bytes()
+                assert same, f"{label}/{name}.parquet differs"
+        sa, sb = (json.loads((x / "summary.json").read_text()) for x in (a, b))
+        for key in WALL_CLOCK_KEYS:
+            sa.pop(key, None), sb.pop(key, None)
+        assert sa == sb
+        ma, mb = (json.loads((x / "manifest.json").read_text()) for x in (a, b))
+        assert ma["scenario_sha256"] == mb["scenario_sha256"] and ma["seed"] == 3
+        assert ma["inputs"]["network"]["sha256"] == mb["inputs"]["network"]["sha256"]
+        routes = [(r["sha256"], r["bytes"]) for r in ma["inputs"]["routes"]]
+        assert routes == [(r["sha256"], r["bytes"]) for r in mb["inputs"]["routes"]]
+        assert ma["packages"]["eclipse-sumo"] == "1.28.0" and ma["sumo_command"]
+    assert (first / "rhc" / "resources.parquet").is_file()
+
+
+def test_another_seed_gives_other_tables(tmp_path: Path):
+    requests = []
+    for seed in (3, 4):
+        (tmp_path / str(seed)).mkdir()
+        done, folder = _run(tmp_path / str(seed), GRID_RHC.replace("seed: 3", f"seed: {seed}"))
+        assert done.returncode == 0, done.stderr
+        requests.append((folder / "rhc" / "requests.parquet").read_bytes())
+    assert requests[0] != requests[1]
