@@ -6,6 +6,7 @@ User errors print one line and exit with status 2; ``--debug`` shows the traceba
 from __future__ import annotations
 
 import argparse
+import logging
 import signal
 import sys
 from collections.abc import Sequence
@@ -45,7 +46,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--no-progress", action="store_true", help="do not show progress bars")
 
-    validate = commands.add_parser("validate", help="check a scenario without starting SUMO")
+    validate = commands.add_parser(
+        "validate",
+        help="check a scenario and its inputs (network, regions, traces, model) without "
+        "starting SUMO; it prepares the requests and the fleet as a run would, which takes "
+        "seconds on sf-north (up to half a minute with its traces)",
+    )
     _scenario_arguments(validate)
 
     sweep = commands.add_parser(
@@ -122,16 +128,35 @@ def _cmd_build_network(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from rhcsumo.batch import network_file_for
     from rhcsumo.config import dispatcher_label, load_scenario
+    from rhcsumo.dispatch import make_dispatcher
+    from rhcsumo.runner import prepare_inputs
 
     scenario = load_scenario(args.scenario, args.overrides)
+    # the inputs as a run prepares them before SUMO starts: network, regions, demand, fleet,
+    # and each dispatcher's setup (the RHC's forecast and stations)
+    with tempfile.TemporaryDirectory(prefix="rhcsumo-validate-") as tmp:
+        inputs = prepare_inputs(scenario, network_file_for(scenario, Path(tmp)))
+        for cfg in scenario.dispatchers:
+            if cfg.kind != "historical":  # no simulation, nothing to set up
+                make_dispatcher(cfg, scenario, inputs)
     sim = scenario.simulation
     labels = ", ".join(dispatcher_label(d) for d in scenario.dispatchers)
     network = scenario.network.path or f"generated {scenario.network.generator.kind}"
+    empty = sum(edges.size == 0 for edges in inputs.region_edges)
     print(
         f"{args.scenario}: valid scenario {scenario.name!r}: {sim.duration_s:g} s simulated, "
         f"{scenario.fleet.size} taxis, {scenario.regions.n} regions, network {network}, "
         f"dispatchers: {labels}"
+    )
+    print(
+        f"inputs: {len(inputs.requests)} requests (from {inputs.demand_source}), "
+        f"{len(inputs.taxi_ids)} taxis, {inputs.partition.n} regions"
+        + (f" ({empty} without a taxi-usable edge)" if empty else "")
+        + f", {inputs.network.n_edges} taxi-usable edges"
     )
     return 0
 
@@ -142,11 +167,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from rhcsumo.batch import comparison_markdown, run_scenario
     from rhcsumo.config import load_scenario
 
-    scenario = load_scenario(args.scenario, args.overrides)
     if args.jobs is not None and args.jobs < 1:
-        raise RhcsumoError(f"--jobs must be >= 1 (got {args.jobs})")
+        raise RhcsumoError(f"--jobs must be >= 1, the number of runs at once (got {args.jobs})")
+    scenario = load_scenario(args.scenario, args.overrides)
     jobs = args.jobs or min(len(scenario.dispatchers), os.cpu_count() or 1)
     result = run_scenario(scenario, jobs=jobs, show_progress=not args.no_progress)
+    summaries = list(result.summaries.values())
+    reasons = {s.get("reason") for s in summaries}
+    if len(reasons) == 1 and all(
+        s.get("status") == "failed" and s.get("failed_in") == "inputs" for s in summaries
+    ):
+        # every run stopped at one bad input before SUMO started: a user error, not a result
+        raise RhcsumoError(reasons.pop())
     print()
     print(comparison_markdown(result.summaries))
     print(f"\nresults: {result.folder}")
@@ -233,6 +265,28 @@ def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+class _Warnings(logging.Handler):
+    """Collects the package's warnings; the CLI prints them once the command has succeeded
+    (after an error only the error's one line is printed)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        message = " ".join(record.getMessage().split())
+        if message not in self.messages:
+            self.messages.append(message)
+
+    def print(self) -> None:
+        for message in self.messages:
+            print(f"warning: {message}", file=sys.stderr)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {
@@ -249,20 +303,26 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # SIGTERM (a batch system ending the job, `kill`) stops as gracefully as Ctrl-C does
     previous = signal.signal(signal.SIGTERM, _terminate)
+    warnings = _Warnings()
+    package_log = logging.getLogger("rhcsumo")
+    package_log.addHandler(warnings)
     try:
-        return handlers[args.command](args)
+        status = handlers[args.command](args)
+        warnings.print()
+        return status
     except (BatchInterrupted, SweepInterrupted) as exc:
         print(str(exc), file=sys.stderr)
         return 130
     except RhcsumoError as exc:
         if args.debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
     finally:
+        package_log.removeHandler(warnings)
         signal.signal(signal.SIGTERM, previous)
 
 

@@ -555,7 +555,9 @@ def _loc_str(loc: tuple[Any, ...]) -> str:
         elif item in _TAGGED or str(item).startswith("function-"):
             continue  # discriminated-union tags and validator names, not user keys
         else:
-            parts.append(("." if parts else "") + str(item))
+            key = str(item)
+            key = key if key.isprintable() else repr(key)  # a key with a newline stays one line
+            parts.append(("." if parts else "") + key)
     return "".join(parts) or "(top level)"
 
 
@@ -645,7 +647,8 @@ def format_validation_error(
         text = _describe(dict(error), model or Scenario)
         if text not in seen:
             seen.append(text)
-    return f"{source}: " + "; ".join(seen)
+    text = f"{source}: " + "; ".join(seen)
+    return " ".join(text.splitlines())  # values quoted in a message may hold line breaks
 
 
 def parse_override(text: str) -> tuple[list[str | int], Any]:

@@ -10,10 +10,14 @@ Pickups and drop-offs are at the middle of their edges.
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pandas as pd
 
 from rhcsumo.errors import NetworkError
+
+log = logging.getLogger(__name__)
 
 _DESTINATION_TRIES = 8
 
@@ -29,6 +33,18 @@ REQUEST_COLUMNS = [
     "origin_pos_m",
     "destination_pos_m",
 ]
+
+
+def warn_if_no_requests(requests: pd.DataFrame, begin_s: float, end_s: float, source: str) -> None:
+    """Log the documented warning for a window without any request (the run still goes on: its
+    taxis are measured without demand)."""
+    if requests.empty:
+        log.warning(
+            "no requests in the window %g-%g s (%s); the taxis are simulated without demand",
+            begin_s,
+            end_s,
+            source,
+        )
 
 
 def _destination_regions(
@@ -93,7 +109,7 @@ def poisson_requests(
     times, origin_region, origin_edge = times[order], origin_region[order], origin_edge[order]
     dest_region, dest_edge = dest_region[order], dest_edge[order]
     ids = np.asarray(edge_ids)
-    return pd.DataFrame(
+    requests = pd.DataFrame(
         {
             "request_id": [f"r{i:06d}" for i in range(times.size)],
             "time_s": np.round(times, 3),
@@ -108,6 +124,8 @@ def poisson_requests(
         },
         columns=REQUEST_COLUMNS,
     )
+    warn_if_no_requests(requests, begin_s, end_s, "Poisson demand")
+    return requests
 
 
 def initial_taxi_edges(

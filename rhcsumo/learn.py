@@ -24,6 +24,7 @@ every region do not count. Only complete days are used (:func:`complete_days`).
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -101,33 +102,42 @@ class DemandModel:
     def load(cls, path: str | Path) -> DemandModel:
         path = Path(path)
         try:
-            with np.load(path, allow_pickle=False) as data:
+            # our own handle: np.load leaves its file open when the zip is corrupt
+            with path.open("rb") as handle, np.load(handle, allow_pickle=False) as data:
                 arrays = {name: data[name] for name in _ARRAYS}
                 meta = json.loads(str(data["meta"]))
         except FileNotFoundError:
             raise ModelError(f"{path}: demand model file not found") from None
-        except (OSError, ValueError, KeyError) as exc:
-            raise ModelError(f"{path}: not a demand model file ({exc})") from None
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            raise ModelError(
+                f"{path}: not a demand model file ({exc}); learn one with python -m rhcsumo "
+                "learn-demand"
+            ) from None
+        if not isinstance(meta, dict):
+            raise ModelError(f"{path}: not a demand model file (its meta is not a mapping)")
         if meta.get("version") != MODEL_VERSION:
             raise ModelError(
                 f"{path}: demand model version {meta.get('version')} is not {MODEL_VERSION}; "
                 "learn it again with python -m rhcsumo learn-demand"
             )
-        model = cls(
-            slot_s=int(meta["slot_s"]),
-            mobility_slot_s=int(meta["mobility_slot_s"]),
-            bootstrap=int(meta["bootstrap"]),
-            seed=int(meta["seed"]),
-            partition=meta["partition"],
-            days=meta["days"],
-            info=meta.get("info", {}),
-            **arrays,
-        )
-        s1, s2 = (
-            history.SECONDS_PER_DAY // model.slot_s,
-            history.SECONDS_PER_DAY // model.mobility_slot_s,
-        )
-        n = model.n
+        try:
+            model = cls(
+                slot_s=int(meta["slot_s"]),
+                mobility_slot_s=int(meta["mobility_slot_s"]),
+                bootstrap=int(meta["bootstrap"]),
+                seed=int(meta["seed"]),
+                partition=meta["partition"],
+                days=meta["days"],
+                info=meta.get("info", {}),
+                **arrays,
+            )
+            s1, s2 = (
+                history.SECONDS_PER_DAY // model.slot_s,
+                history.SECONDS_PER_DAY // model.mobility_slot_s,
+            )
+            n = model.n
+        except (KeyError, TypeError, ValueError, IndexError, ZeroDivisionError) as exc:
+            raise ModelError(f"{path}: a malformed demand model file ({exc!r})") from None
         expected = {"C": (2, s2, n, n), "C_no_trips": (2, s2, n), "r_mean": (2, s1, n)}
         for name, shape in expected.items():
             if getattr(model, name).shape != shape:

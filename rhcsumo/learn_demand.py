@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from rhcsumo import history
 from rhcsumo.config import SF_CITY_BOX, HistoryScenario
-from rhcsumo.errors import ConfigError, NetworkError
+from rhcsumo.errors import ConfigError, NetworkError, TraceError
 from rhcsumo.files import write_json, write_parquet
 from rhcsumo.learn import (
     MODEL_VERSION,
@@ -135,6 +135,9 @@ def learn_demand(scenario: HistoryScenario, progress: bool = True) -> LearnResul
     partition = build_partition(scenario, pickups)
     inputs = place(ev, trips, partition)
     selection = complete_days(records, cfg.min_day_share)
+    if selection.used.size == 0:
+        bar.close()
+        raise TraceError(_no_complete_day(cfg.traces, selection.excluded, cfg.min_day_share))
     bar.update()
     stage(stages[3])
     model = fit(
@@ -211,6 +214,16 @@ def learn_demand(scenario: HistoryScenario, progress: bool = True) -> LearnResul
     }
     model = DemandModel(**{**model.__dict__, "info": info})
     return LearnResult(model=model, summary=summary, by_hour=by_hour, trips=trips)
+
+
+def _no_complete_day(folder: Path, excluded: dict[str, str], min_share: float) -> str:
+    shown = ", ".join(f"{day} ({why})" for day, why in list(excluded.items())[:3])
+    more = f" and {len(excluded) - 3} more" if len(excluded) > 3 else ""
+    return (
+        f"no complete day in the traces of {folder} to learn from: a day needs records in its "
+        f"first and last local hour and at least history.min_day_share ({min_share:g}) of the "
+        f"median day's records; excluded {shown or 'nothing (no records)'}{more}"
+    )
 
 
 def _hourly_cv(
@@ -351,4 +364,3 @@ def cached_model(scenario: HistoryScenario) -> Path:
             )
             learn_demand(learning, progress=False).model.save(target)
     return target
-

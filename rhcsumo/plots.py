@@ -3,10 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure  # no pyplot: no global backend or figure state
+
+
+def _legend(ax: Axes, **kwargs: Any) -> None:
+    """A legend where the axes has labelled artists (an empty one makes matplotlib warn, e.g.
+    the wait panel of a run without requests)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
 
 
 def plot_comparison(folder: Path, labels: list[str]) -> Path | None:
@@ -49,7 +58,7 @@ def plot_comparison(folder: Path, labels: list[str]) -> Path | None:
     )
     for ax in axes.flat:
         ax.grid(alpha=0.3)
-        ax.legend(fontsize="small")
+        _legend(ax, fontsize="small")
     path = folder / "comparison.png"
     fig.savefig(path, dpi=110)
     return path
@@ -86,7 +95,7 @@ def plot_demand(model, path: Path, regions: int = 4) -> Path:
                 )
             ax.set(title=f"{what}, {day_type}s ({count} days)", ylabel="per slot")
             ax.grid(alpha=0.3)
-            ax.legend(fontsize="small")
+            _legend(ax, fontsize="small")
     for ax in axes[1]:
         ax.set(xlabel="local time [h]", xlim=(0, 24), xticks=range(0, 25, 3))
     fig.savefig(path, dpi=110)
@@ -134,7 +143,7 @@ def plot_idle_by_hour(by_hour: pd.DataFrame, path: Path) -> Path:
     for ax in (ax_km, ax_duty):
         ax.set(xlim=(-0.5, 23.5), xticks=range(0, 24, 3))
         ax.grid(alpha=0.3)
-        ax.legend(fontsize="small")
+        _legend(ax, fontsize="small")
     fig.savefig(path, dpi=110)
     return path
 
@@ -162,7 +171,7 @@ def plot_idle_per_hour(series: dict[str, pd.Series], path: Path) -> Path | None:
     ax.set(title="Idle (vacant) distance per hour", xlabel="local hour", ylabel="idle km")
     ax.margins(y=0.12)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize="small")
+    _legend(ax, fontsize="small")
     fig.savefig(path, dpi=110)
     return path
 
@@ -228,7 +237,7 @@ def plot_supply_demand_ratio(slots: dict[str, pd.DataFrame], path: Path) -> Path
     )
     ax.set_ylim(bottom=0)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize="small", ncol=min(4, len(shares) + 1), loc="upper right")
+    _legend(ax, fontsize="small", ncol=min(4, len(shares) + 1), loc="upper right")
     fig.savefig(path, dpi=110)
     return path
 

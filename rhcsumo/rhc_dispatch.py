@@ -74,6 +74,16 @@ class FleetGeometry:
     start_xy: np.ndarray  # (taxis, 2): each taxi's start edge midpoint
 
 
+def _shortest_move(station_xy: np.ndarray) -> float:
+    """The shortest L1 distance (the LP's) between two distinct stations of one taxi."""
+    shortest = np.inf
+    for j in range(station_xy.shape[1]):
+        moves = np.abs(station_xy - station_xy[:, [j]]).sum(axis=2)
+        if (moves > 0).any():
+            shortest = min(shortest, float(moves[moves > 0].min()))
+    return shortest
+
+
 class RhcDispatcher:
     """``rhc``, ``rhc-no-realtime``, ``rhc-oracle`` and ``rhc-robust`` (see the module doc)."""
 
@@ -110,6 +120,15 @@ class RhcDispatcher:
         )
         self.station_xy = geometry.edge_xy[self.stations]  # (taxis, n, 2)
         self.believed_xy = geometry.start_xy.astype(float).copy()
+        shortest = _shortest_move(self.station_xy)
+        if cfg.alpha_m < shortest:  # the LP cannot move any taxi between two stations
+            log.warning(
+                "%s: alpha_m %g m is shorter than any move between region stations (the shortest "
+                "is %.0f m); RHC will send no taxi; raise alpha_m",
+                label,
+                cfg.alpha_m,
+                shortest,
+            )
         self.optimizer = Optimizer(cfg.solver)
         self.next_plan = float(begin_s)
         self._h1: int | None = None

@@ -265,18 +265,28 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     from rhcsumo.geo import GeoNetwork, XYRegions
     from rhcsumo.learn import DemandModel
     from rhcsumo.learn_demand import build_partition, cached_model
-    from rhcsumo.trace_demand import model_requests, trace_fleet, trace_requests
+    from rhcsumo.trace_demand import (
+        check_window_covered,
+        model_requests,
+        trace_fleet,
+        trace_requests,
+    )
     from rhcsumo.traces import load_traces
 
     demand, cfg, sim = scenario.demand, scenario.history, scenario.simulation
     geo = GeoNetwork(network)
     traces = None
+    trips = None
     if demand.kind == "trace":
         try:
             traces = load_traces(
                 cfg.traces, taxis=cfg.taxis, area=tuple(cfg.area), cache_dir=cfg.cache_dir
             )
+            trips = history.trips(traces.records, cfg.gap_s)
+            # a window outside the traces falls back like missing traces do
+            check_window_covered(trips, demand.date, sim.begin_s, sim.end_s)
         except TraceError as exc:
+            traces = None
             if demand.fallback == "error":
                 raise
             log.warning(
@@ -288,7 +298,6 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     regions_scenario = _with_network_box(scenario, geo)
     if traces is not None:
         records = traces.records
-        trips = history.trips(records, cfg.gap_s)
         events = history.events(records)
         pickups = events[events["kind"] == "pickup"]
         lonlat = build_partition(regions_scenario, pickups)

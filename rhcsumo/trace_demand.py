@@ -17,6 +17,9 @@ window 17:00-19:00 is ``begin_s = 61200``, ``end_s = 68400``.
   its next trace drop-off (if that comes before the window's end; the rest of that trip is not
   driven in SUMO). Taxis that enter the area later in the trace are not added, and taxis that
   leave it in the trace stay in the simulated fleet: the fleet is the dispatcher's.
+- a window outside the traces' trips (another year, say) is a :class:`TraceError` that names
+  the range they cover, and so is a fleet with no taxi at the window's start; a window only
+  partly inside them, and a window without any request, are logged as warnings.
 
 **From the model** (:func:`model_requests`): per region j and slot h1 of the day type, Poisson
 requests with mean ``r_hat_j(h1)`` times the share of the slot inside the window, at uniform
@@ -26,6 +29,7 @@ the request's t2 slot (restricted to regions with edges), then a uniform edge th
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,15 +37,50 @@ import numpy as np
 import pandas as pd
 
 from rhcsumo import history
-from rhcsumo.demand import REQUEST_COLUMNS
-from rhcsumo.errors import ModelError
+from rhcsumo.demand import REQUEST_COLUMNS, warn_if_no_requests
+from rhcsumo.errors import ModelError, TraceError
 from rhcsumo.geo import GeoNetwork
 from rhcsumo.learn import DemandModel
+
+log = logging.getLogger(__name__)
 
 
 def local_midnight(date: str) -> int:
     """Unix time of 00:00 local (America/Los_Angeles) on an ISO date."""
     return int(pd.Timestamp(date, tz=history.TIME_ZONE).timestamp())
+
+
+def _clock(seconds: float) -> str:
+    """hh:mm of seconds since local midnight (24:00 and later for the next day)."""
+    return f"{int(seconds // 3600):02d}:{int(seconds % 3600 // 60):02d}"
+
+
+def _local(unix_s: float) -> str:
+    stamp = pd.Timestamp(int(unix_s), unit="s", tz="UTC").tz_convert(history.TIME_ZONE)
+    return stamp.strftime("%Y-%m-%d %H:%M")
+
+
+def check_window_covered(trips: pd.DataFrame, date: str, begin_s: float, end_s: float) -> None:
+    """Raise TraceError unless the traces' trips overlap the window of ``date`` (local clock
+    ``begin_s`` to ``end_s``); warn when they cover only part of it."""
+    times = trips["pickup_time"].to_numpy()
+    if times.size == 0:
+        raise TraceError(
+            "the traces hold no trip (a pickup followed by a drop-off), so trace demand has no "
+            "request; check history.traces, or use demand.kind: model"
+        )
+    midnight = local_midnight(date)
+    start, end = midnight + begin_s, midnight + end_s
+    first, last = int(times.min()), int(times.max())
+    window = f"demand.date {date}, {_clock(begin_s)}-{_clock(end_s)}"
+    covers = f"the traces' trips run from {_local(first)} to {_local(last)} local time"
+    if end <= first or start > last:
+        raise TraceError(
+            f"{window} is outside the traces: {covers}; choose a date in that range, or "
+            "demand.kind: model to draw requests from the learned model"
+        )
+    if start < first or end > last + 1:
+        log.warning("%s is only partly inside the traces: %s", window, covers)
 
 
 @dataclass
@@ -113,6 +152,7 @@ def trace_requests(
     max_snap_m: float,
 ) -> TraceWindow:
     """The window's trace trips as requests (see the module docstring)."""
+    check_window_covered(trips, date, begin_s, end_s)
     midnight = local_midnight(date)
     t = trips["pickup_time"].to_numpy() - midnight
     window = trips[(t >= begin_s) & (t < end_s)]
@@ -141,6 +181,7 @@ def trace_requests(
         },
     )
     counts["requests"] = len(frame)
+    warn_if_no_requests(frame, begin_s, end_s, f"trace trips of {date}")
     return TraceWindow(frame, counts)
 
 
@@ -199,6 +240,12 @@ def trace_fleet(
         e, _, ok = _place(geo, np.array([[first["lon"], first["lat"]]]), max_snap_m)
         edge[k], depart[k] = e[0], float(first["time"] - midnight)
         dropoff_outside += int(not ok[0])
+    if not keep.any():
+        raise TraceError(
+            f"no taxi of the traces is in the network's area and on duty (a record at most "
+            f"history.gap_s = {gap_s:g} s old) at {date} {_clock(begin_s)} to start the fleet "
+            f"({on_duty} on duty anywhere); use fleet.placement: uniform, or another window"
+        )
     taxis = pd.DataFrame(
         {
             "trace_taxi": at["taxi"].astype(str).to_numpy()[keep],
@@ -232,7 +279,12 @@ def model_requests(
     day_type = model.day_type(local_midnight(date) + 12 * 3600)
     rates = model.r_mean[day_type]
     if np.isnan(rates).all():
-        raise ModelError(f"the demand model has no {('weekday', 'weekend')[day_type]} data")
+        kind = ("weekday", "weekend")[day_type]
+        raise ModelError(
+            f"the demand model has no {kind} data for demand.date {date} (it was learned from "
+            f"no complete {kind} day); choose another date, or learn the model from traces "
+            f"with {kind}s"
+        )
     n = model.n
     region_edges = [np.flatnonzero(edge_region == j) for j in range(n)]
     usable = np.array([edges.size > 0 for edges in region_edges])
@@ -272,4 +324,5 @@ def model_requests(
         edge_region,
     )
     counts: dict[str, Any] = {"requests": len(frame), "same_edge_dropped": int((~distinct).sum())}
+    warn_if_no_requests(frame, begin_s, end_s, f"the learned model on {date}")
     return TraceWindow(frame, counts)

@@ -6,13 +6,15 @@ gzip-compressed (``new_<cabid>.txt.gz``), one record per line::
     latitude longitude occupancy unix_time
 
 with occupancy 1 when a passenger is on board and 0 when vacant, and the time in Unix seconds
-(UTC). Lines may be in any time order; records are sorted by time per taxi.
+(UTC). Lines end at ``\\n`` (``\\r\\n`` works too) and may be in any time order; records are
+sorted by time per taxi.
 
 Nothing is dropped silently. A line is rejected, counted by kind and sampled as ``file:line``
 when it
 
 - ``field_count``: does not have exactly four whitespace-separated fields (a blank line has 0);
-- ``not_a_number``: has a field that is not a finite number, or a time that is not an integer;
+- ``not_a_number``: has a field that is not a finite number, or a time that is not a 64-bit
+  integer;
 - ``occupancy``: has an occupancy other than 0 or 1;
 - ``outside_area``: lies outside the valid area (by default a generous box around the San
   Francisco Bay: GPS glitches in the data land in Mexico and Canada);
@@ -49,7 +51,7 @@ from rhcsumo.errors import TraceError
 log = logging.getLogger(__name__)
 
 # Bump when parsing or validation changes: old caches then no longer match.
-LOADER_VERSION = 1
+LOADER_VERSION = 2  # 2: lines end at \n only, no quoting, times within 64 bits
 
 # (lon_min, lat_min, lon_max, lat_max): the San Francisco Bay Area, generously.
 BAY_AREA = (-123.5, 36.5, -121.0, 39.0)
@@ -59,6 +61,7 @@ SAMPLES_PER_KIND = 5
 
 RECORD_COLUMNS = ["taxi", "time", "lat", "lon", "occupied"]
 
+_INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
 _FILE_NAME = re.compile(r"^new_(?P<cab>.+)\.txt(?P<gz>\.gz)?$")
 _READ_THREADS = 2
 
@@ -166,7 +169,8 @@ class _Parsed:
 
 
 _ARROW_READ = pacsv.ReadOptions(column_names=["lat", "lon", "occupied", "time"], use_threads=False)
-_ARROW_PARSE = pacsv.ParseOptions(delimiter=" ", ignore_empty_lines=False)
+# No quoting: a '"' is part of its field (which then is not a number), as in the line parser.
+_ARROW_PARSE = pacsv.ParseOptions(delimiter=" ", quote_char=False, ignore_empty_lines=False)
 _ARROW_CONVERT = pacsv.ConvertOptions(
     column_types={
         "lat": pa.float64(),
@@ -188,8 +192,11 @@ def _read_bytes(path: Path) -> bytes:
 
 
 def _parse_fast(data: bytes) -> tuple[np.ndarray, ...] | None:
-    """Arrow's C parser on a well-formed file; None if any line does not parse (then go slow)."""
-    if not data.strip():
+    """Arrow's C parser on a well-formed file; None if any line does not parse (then go slow).
+
+    Lines end at ``\\n`` (a ``\\r`` before it is dropped); Arrow would also end one at a lone
+    ``\\r``, so a file with one goes slow, which counts lines the same way."""
+    if not data.strip() or b"\r" in data.replace(b"\r\n", b"\n"):
         return None
     try:
         table = pacsv.read_csv(
@@ -198,19 +205,21 @@ def _parse_fast(data: bytes) -> tuple[np.ndarray, ...] | None:
             parse_options=_ARROW_PARSE,
             convert_options=_ARROW_CONVERT,
         )
-    except pa.ArrowInvalid:
+    except pa.ArrowException:
         return None
-    columns = [table.column(name).to_numpy() for name in ("lat", "lon", "occupied", "time")]
     if any(table.column(i).null_count for i in range(4)):
         return None
-    return tuple(columns)
+    return tuple(table.column(name).to_numpy() for name in ("lat", "lon", "occupied", "time"))
 
 
 def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray, ...]:
     """Line by line, classifying each line that does not parse (only for files that need it)."""
     lat, lon, occ, time, line = [], [], [], [], []
     bad: dict[str, list[int]] = {"field_count": [], "not_a_number": []}
-    lines = data.decode("utf-8", errors="replace").splitlines()
+    # lines end at "\n" only (str.splitlines would also split at form feeds and the like)
+    lines = data.decode("utf-8", errors="replace").split("\n")
+    if lines[-1] == "":
+        lines.pop()  # the end of the last line, not a line
     report.lines += len(lines)
     for number, raw in enumerate(lines, start=1):
         fields = raw.split()
@@ -223,7 +232,7 @@ def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray
         except ValueError:
             bad["not_a_number"].append(number)
             continue
-        if not all(np.isfinite(values)):
+        if not all(np.isfinite(values)) or not _INT64_MIN <= t <= _INT64_MAX:
             bad["not_a_number"].append(number)
             continue
         lat.append(values[0])
@@ -320,20 +329,27 @@ def cache_path(cache_dir: Path, folder: Path, files: list[TraceFile]) -> Path:
 
 
 def _read_cache(path: Path, key: str) -> Traces | None:
+    """The cached traces, or None when the cache is stale (silently) or unreadable (with a
+    warning); either way the caller parses the files again and rewrites the cache."""
     try:
         meta = pq.read_schema(path).metadata or {}
-    except (OSError, pa.ArrowException):
+    except (OSError, pa.ArrowException) as exc:
+        log.warning("the trace cache %s is unreadable (%s); rebuilding it", path, _first_line(exc))
         return None
-    if meta.get(b"rhcsumo.key", b"").decode() != key:
+    if meta.get(b"rhcsumo.key", b"").decode(errors="replace") != key:
         return None
     try:
         records = pq.read_table(path).to_pandas()
-    except (OSError, pa.ArrowException) as exc:
-        log.warning("ignoring an unreadable trace cache %s (%s)", path, exc)
+        report = TraceReport.from_json(meta[b"rhcsumo.report"].decode())
+    except (OSError, pa.ArrowException, KeyError, ValueError, TypeError) as exc:
+        log.warning("the trace cache %s is unreadable (%s); rebuilding it", path, _first_line(exc))
         return None
-    report = TraceReport.from_json(meta[b"rhcsumo.report"].decode())
     report.from_cache = True
     return Traces(records, report)
+
+
+def _first_line(exc: BaseException) -> str:
+    return next((line.strip() for line in str(exc).splitlines() if line.strip()), repr(exc))
 
 
 def _write_cache(path: Path, key: str, traces: Traces) -> None:

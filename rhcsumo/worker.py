@@ -6,9 +6,10 @@ a Dask worker) is a fresh Python process started by :mod:`rhcsumo.executors`. Th
 run writes its folder (see :func:`rhcsumo.runner.run_dispatcher`), ending with ``summary.json``.
 
 Progress (simulated seconds) goes as one number per line to the file descriptor named by
-``RHCSUMO_PROGRESS_FD``, since libsumo's console output owns stdout. SIGTERM, and the death of
-the parent (Linux), interrupt the run like Ctrl-C: what was recorded is written with status
-``interrupted``. Exit status 0 when the summary was written, 130 when interrupted.
+``RHCSUMO_PROGRESS_FD``, since libsumo's console output owns stdout. SIGINT, SIGTERM and the
+death of the parent (Linux) interrupt the run like Ctrl-C: what was recorded is written with
+status ``interrupted``, and further signals are ignored until it is. Exit status 0 when the
+summary was written, 130 when interrupted.
 """
 
 from __future__ import annotations
@@ -27,6 +28,10 @@ _PR_SET_PDEATHSIG = 1
 
 
 def _interrupt(signum: int, frame: Any) -> None:
+    """The first SIGTERM or SIGINT interrupts the run; any later one is ignored, so that the
+    run can write what it recorded (a dying parent can deliver its death signal twice)."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
@@ -41,6 +46,7 @@ def _die_with_parent() -> None:
 
 def main() -> int:
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
     _die_with_parent()
     spec = json.loads(sys.stdin.read())
     from rhcsumo.config import Scenario

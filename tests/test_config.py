@@ -83,28 +83,8 @@ def test_bad_values_give_one_line_errors(
         assert part in message, message
 
 
-BAD_FILES = [
-    ("name: t\nsimulation: [unclosed\n", ["invalid YAML at line 3", "column"]),
-    ("", ["a scenario must be a mapping", "empty"]),
-    ("- a\n- b\n", ["a scenario must be a mapping", "list"]),
-    ("name: t\n", ["simulation: required key is missing", "fleet: required key is missing"]),
-    ("name: 'bad name'\n", ["name: String should match pattern"]),
-]
-
-
-@pytest.mark.parametrize(("text", "expected"), BAD_FILES)
-def test_bad_files_give_one_line_errors(tmp_path: Path, text: str, expected: list[str]) -> None:
-    with pytest.raises(ConfigError) as info:
-        load_scenario(write_scenario(tmp_path, text))
-    message = str(info.value)
-    assert "\n" not in message
-    for part in expected:
-        assert part in message, message
-
-
-def test_missing_scenario_file(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="scenario file not found"):
-        load_scenario(tmp_path / "none.yaml")
+# Bad scenario files (YAML syntax, not a mapping, missing sections, a missing file) are cases of
+# the table in test_bad_input.py, through the command line.
 
 
 @pytest.mark.parametrize(

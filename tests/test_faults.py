@@ -138,7 +138,7 @@ def test_a_failed_run_does_not_stop_the_other_runs_of_a_sweep(tmp_path: Path):
 
 
 def test_sigterm_during_a_run_writes_what_was_recorded_as_interrupted(tmp_path: Path):
-    longer = GRID_RHC.replace("end_s: 1200", "end_s: 7200")
+    longer = GRID_RHC.replace("end_s: 1200", "end_s: 36000")
     scenario = write_scenario(tmp_path, longer + f"output: {{folder: {tmp_path / 'out'}}}\n")
     proc = subprocess.Popen(
         [sys.executable, "-m", "rhcsumo", "run", str(scenario), "--no-progress"],
@@ -147,10 +147,11 @@ def test_sigterm_during_a_run_writes_what_was_recorded_as_interrupted(tmp_path: 
         stderr=subprocess.PIPE,
         text=True,
     )
+    # SUMO writes tripinfo.xml when it starts: from then on the loop records a row every 30 s
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not list(tmp_path.glob("out/*/*/rhc/run.log")):
+    while time.monotonic() < deadline and not list(tmp_path.glob("out/*/*/rhc/tripinfo.xml")):
         time.sleep(0.05)
-    time.sleep(1.5)
+    time.sleep(3.0)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (out, err)
@@ -158,7 +159,7 @@ def test_sigterm_during_a_run_writes_what_was_recorded_as_interrupted(tmp_path: 
     s = json.loads((run / "summary.json").read_text())
     assert s["status"] == "interrupted"
     steps = pd.read_parquet(run / "steps.parquet")
-    assert 0 < len(steps) and steps["time_s"].max() < 7200
+    assert 0 < len(steps) and steps["time_s"].max() < 36000
 
 
 # ----------------------------------------------------------------------------- reproducibility

@@ -172,7 +172,8 @@ def test_a_sweep_killed_on_purpose_loses_only_the_runs_in_flight(tmp_path: Path)
 
     from tests.conftest import ROOT
 
-    longer = MINIMAL.replace("end_s: 600", "end_s: 2400").replace("size: 10", "size: 30")
+    # runs of about 6 s each: the second is still simulating when the first is complete
+    longer = MINIMAL.replace("end_s: 600", "end_s: 21600").replace("size: 10", "size: 30")
     sweep, folder = _sweep_files(tmp_path, longer, "  simulation.seed: [1, 2, 3]\n")
     proc = subprocess.Popen(
         [sys.executable, "-m", "rhcsumo", "sweep", str(sweep), "--no-progress", "-j", "1"],
@@ -180,19 +181,24 @@ def test_a_sweep_killed_on_purpose_loses_only_the_runs_in_flight(tmp_path: Path)
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
+
+    def in_flight() -> bool:  # the first run complete, the second one simulating
+        started = list(folder.glob("*/none/tripinfo.xml"))
+        return bool(list(folder.glob("*/complete.json"))) and len(started) >= 2
+
     deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and not list(folder.glob("*/complete.json")):
+    while time.monotonic() < deadline and not in_flight():
         time.sleep(0.05)
-    assert list(folder.glob("*/complete.json")), "the first run never completed"
-    time.sleep(0.5)  # the second run is in flight now
+    assert in_flight(), "the first run never completed"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
     # the orphaned run process notices and records an interrupted run
     deadline = time.monotonic() + 60
     summaries: list[dict] = []
     while time.monotonic() < deadline:
+        started = len(list(folder.glob("*/none/tripinfo.xml")))
         summaries = [json.loads(p.read_text()) for p in folder.glob("*/none/summary.json")]
-        if len(summaries) >= 2:
+        if len(summaries) == started:
             break
         time.sleep(0.1)
     statuses = sorted(s["status"] for s in summaries)
