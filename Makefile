@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SCENARIO ?= scenarios/sf-north.yaml
 
-.PHONY: run test lint bench bench-rhc clean-venv
+.PHONY: run test lint bench bench-rhc bench-memory clean-venv
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,6 +28,10 @@ bench: $(STAMP)
 bench-rhc: $(STAMP)
 	$(BIN)/python benchmarks/rhc_solve.py
 	$(BIN)/python benchmarks/rhc_solve.py --sizes-study --n 16 --T 4 --solvers clarabel
+
+# Memory over a whole simulated day on sf-north (about half an hour on 2 cores).
+bench-memory: $(STAMP)
+	$(BIN)/python benchmarks/memory_day.py
 
 clean-venv:
 	rm -rf $(VENV)

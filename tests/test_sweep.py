@@ -224,9 +224,11 @@ def test_ctrl_c_stops_a_sweep_gracefully(tmp_path: Path):
     import sys
     import time
 
+    import pandas as pd
+
     from tests.conftest import ROOT
 
-    longer = MINIMAL.replace("end_s: 600", "end_s: 3600").replace("size: 10", "size: 30")
+    longer = MINIMAL.replace("end_s: 600", "end_s: 21600").replace("size: 10", "size: 30")
     sweep, folder = _sweep_files(tmp_path, longer, "  simulation.seed: [1, 2]\n")
     proc = subprocess.Popen(
         [sys.executable, "-m", "rhcsumo", "sweep", str(sweep), "--no-progress", "-j", "1"],
@@ -236,9 +238,9 @@ def test_ctrl_c_stops_a_sweep_gracefully(tmp_path: Path):
         text=True,
     )
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not list(folder.glob("*/none/run.log")):
+    while time.monotonic() < deadline and not list(folder.glob("*/none/tripinfo.xml")):
         time.sleep(0.05)
-    time.sleep(1.0)
+    time.sleep(1.0)  # SUMO started: the run is simulating (about 6 s in all)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (out, err)
@@ -246,8 +248,6 @@ def test_ctrl_c_stops_a_sweep_gracefully(tmp_path: Path):
     summaries = [json.loads(p.read_text()) for p in folder.glob("*/none/summary.json")]
     assert [s["status"] for s in summaries] == ["interrupted"]
     assert not list(folder.glob("*/none.incomplete-*"))
-    import pandas as pd
-
     table = pd.read_parquet(folder / "results.parquet")  # what was done, with its status
     assert table[["dispatcher", "status"]].values.tolist() == [["none", "interrupted"]]
 
