@@ -7,25 +7,20 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pandas as pd
 
 from rhcsumo.runner import WALL_CLOCK_KEYS
-from tests.conftest import GRID_NET, ROOT, in_fresh_process, run_cli, write_scenario
-
-GRID_RHC = f"""
-name: faults
-simulation: {{end_s: 1200, seed: 3}}
-network: {{path: {GRID_NET}}}
-regions: {{grid: [2, 2]}}
-fleet: {{size: 12, placement: per-region, per_region: [0, 0, 0, 12]}}
-demand: {{rate_per_region_per_hour: [30, 0, 0, 0], destination: same-region}}
-dispatch: {{period_s: 300, matching_period_s: 30}}
-dispatchers: [{{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}}]
-"""
+from tests.conftest import (
+    GRID_RHC,
+    in_fresh_process,
+    run_cli,
+    start_cli,
+    wait_for,
+    write_scenario,
+)
 
 
 def _run(tmp_path: Path, text: str, *args: str) -> tuple[subprocess.CompletedProcess, Path]:
@@ -140,17 +135,9 @@ def test_a_failed_run_does_not_stop_the_other_runs_of_a_sweep(tmp_path: Path):
 def test_sigterm_during_a_run_writes_what_was_recorded_as_interrupted(tmp_path: Path):
     longer = GRID_RHC.replace("end_s: 1200", "end_s: 36000")
     scenario = write_scenario(tmp_path, longer + f"output: {{folder: {tmp_path / 'out'}}}\n")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "rhcsumo", "run", str(scenario), "--no-progress"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = start_cli("run", str(scenario), "--no-progress")
     # SUMO writes tripinfo.xml when it starts: from then on the loop records a row every 30 s
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not list(tmp_path.glob("out/*/*/rhc/tripinfo.xml")):
-        time.sleep(0.05)
+    assert wait_for(tmp_path, "out/*/*/rhc/tripinfo.xml")
     time.sleep(3.0)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=120)
@@ -176,7 +163,7 @@ def test_the_same_scenario_and_seed_give_identical_tables_and_summaries(tmp_path
     for _ in range(2):
         done = run_cli("run", str(scenario), "--no-progress", "-j", "2")
         assert done.returncode == 0, done.stderr
-    first, second = sorted((tmp_path / "out" / "faults").iterdir())
+    first, second = sorted((tmp_path / "out" / "grid-rhc").iterdir())
     for label in ("none", "rhc"):
         a, b = first / label, second / label
         for name in DETERMINISTIC:

@@ -26,7 +26,7 @@ from rhcsumo.rhc_loop import (
 )
 from rhcsumo.sim import FleetSnapshot
 from rhcsumo.states import TaxiState
-from tests.conftest import GRID_NET, run_cli, write_scenario
+from tests.conftest import GRID_RHC, run_cli, write_scenario
 
 # ----------------------------------------------------------------------------- bookkeeping
 
@@ -204,16 +204,7 @@ def test_robust_variant_uses_the_interval():
 
 # ----------------------------------------------------------------------------- SUMO, grid
 
-GRID_RHC = f"""
-name: grid-rhc
-simulation: {{end_s: 1200, seed: 3}}
-network: {{path: {GRID_NET}}}
-regions: {{grid: [2, 2]}}
-fleet: {{size: 12, placement: per-region, per_region: [0, 0, 0, 12]}}
-demand: {{rate_per_region_per_hour: [30, 0, 0, 0], destination: same-region}}
-dispatch: {{period_s: 300, matching_period_s: 30}}
-dispatchers: [{{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}}]
-"""
+
 
 
 def test_repositioned_taxis_arrive_on_the_grid(tmp_path: Path):

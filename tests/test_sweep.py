@@ -9,7 +9,7 @@ import yaml
 
 from rhcsumo.errors import ConfigError
 from rhcsumo.sweep import axis_values, combinations, expand, load_sweep, run_id
-from tests.conftest import MINIMAL, write_scenario
+from tests.conftest import MINIMAL, start_cli, wait_for, write_scenario
 
 BASE = yaml.safe_load(MINIMAL)
 
@@ -164,34 +164,19 @@ def test_a_sweep_killed_on_purpose_loses_only_the_runs_in_flight(tmp_path: Path)
     import json
     import os
     import signal
-    import subprocess
-    import sys
     import time
 
     import pandas as pd
 
-    from tests.conftest import ROOT
 
     # runs of about 6 s each: the second is still simulating when the first is complete
     longer = MINIMAL.replace("end_s: 600", "end_s: 21600").replace("size: 10", "size: 30")
     sweep, folder = _sweep_files(tmp_path, longer, "  simulation.seed: [1, 2, 3]\n")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "rhcsumo", "sweep", str(sweep), "--no-progress", "-j", "1"],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-
-    def in_flight() -> bool:  # the first run complete, the second one simulating
-        started = list(folder.glob("*/none/tripinfo.xml"))
-        return bool(list(folder.glob("*/complete.json"))) and len(started) >= 2
-
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and not in_flight():
-        time.sleep(0.05)
-    assert in_flight(), "the first run never completed"
+    proc = start_cli("sweep", str(sweep), "--no-progress", "-j", "1")
+    # the first run complete, the second one simulating
+    assert wait_for(folder, "*/complete.json") and wait_for(folder, "*/none/tripinfo.xml", 2)
     os.kill(proc.pid, signal.SIGKILL)
-    proc.wait(timeout=30)
+    proc.communicate(timeout=30)  # reaped, its pipes closed
     # the orphaned run process notices and records an interrupted run
     deadline = time.monotonic() + 60
     summaries: list[dict] = []
@@ -220,26 +205,15 @@ def test_a_sweep_killed_on_purpose_loses_only_the_runs_in_flight(tmp_path: Path)
 def test_ctrl_c_stops_a_sweep_gracefully(tmp_path: Path):
     import json
     import signal
-    import subprocess
-    import sys
     import time
 
     import pandas as pd
 
-    from tests.conftest import ROOT
 
     longer = MINIMAL.replace("end_s: 600", "end_s: 21600").replace("size: 10", "size: 30")
     sweep, folder = _sweep_files(tmp_path, longer, "  simulation.seed: [1, 2]\n")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "rhcsumo", "sweep", str(sweep), "--no-progress", "-j", "1"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not list(folder.glob("*/none/tripinfo.xml")):
-        time.sleep(0.05)
+    proc = start_cli("sweep", str(sweep), "--no-progress", "-j", "1")
+    assert wait_for(folder, "*/none/tripinfo.xml")
     time.sleep(1.0)  # SUMO started: the run is simulating (about 6 s in all)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
