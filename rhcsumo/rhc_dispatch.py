@@ -205,15 +205,14 @@ class RhcDispatcher:
                 instance, label=f"{self.label} at t={now_s:g}", time_limit_s=budget
             )
         except SolverLimitError as exc:  # stopped at the time budget: over budget
-            self.timings.append({"time_s": now_s, "solve_s": time.perf_counter() - started})
             return self._fallback(row, "slow", now_s, exc)
         except (SolveError, InstanceError) as exc:
-            self.timings.append({"time_s": now_s, "solve_s": time.perf_counter() - started})
             cause = "infeasible" if isinstance(exc, InfeasibleError) else "numerical"
             self.counts[f"failed_{cause}"] += 1
             return self._fallback(row, "failed", now_s, exc)
-        wall = time.perf_counter() - started
-        self.timings.append({"time_s": now_s, "solve_s": wall})
+        finally:
+            wall = time.perf_counter() - started
+            self.timings.append({"time_s": now_s, "solve_s": wall})
         row.update(
             objective=solution.objective,
             J_E=solution.J_E,
