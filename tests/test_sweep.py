@@ -169,8 +169,8 @@ def test_a_sweep_killed_on_purpose_loses_only_the_runs_in_flight(tmp_path: Path)
     import pandas as pd
 
 
-    # runs of about 6 s each: the second is still simulating when the first is complete
-    longer = MINIMAL.replace("end_s: 600", "end_s: 21600").replace("size: 10", "size: 30")
+    # runs of about 10 s each: the second is still simulating when the first is complete
+    longer = MINIMAL.replace("end_s: 600", "end_s: 36000").replace("size: 10", "size: 30")
     sweep, folder = _sweep_files(tmp_path, longer, "  simulation.seed: [1, 2, 3]\n")
     proc = start_cli("sweep", str(sweep), "--no-progress", "-j", "1")
     # the first run complete, the second one simulating
@@ -210,11 +210,12 @@ def test_ctrl_c_stops_a_sweep_gracefully(tmp_path: Path):
     import pandas as pd
 
 
-    longer = MINIMAL.replace("end_s: 600", "end_s: 21600").replace("size: 10", "size: 30")
+    # a run of about 20 s if not interrupted: long enough for any delay before the signal
+    longer = MINIMAL.replace("end_s: 600", "end_s: 86400").replace("size: 10", "size: 30")
     sweep, folder = _sweep_files(tmp_path, longer, "  simulation.seed: [1, 2]\n")
     proc = start_cli("sweep", str(sweep), "--no-progress", "-j", "1")
     assert wait_for(folder, "*/none/tripinfo.xml")
-    time.sleep(1.0)  # SUMO started: the run is simulating (about 6 s in all)
+    time.sleep(1.0)  # SUMO started: the run is simulating
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (out, err)
