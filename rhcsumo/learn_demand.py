@@ -17,7 +17,6 @@ import fcntl
 import hashlib
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,7 +41,7 @@ from rhcsumo.learn import (
     trip_counts,
 )
 from rhcsumo.regions import GridPartition, Partition, PolygonPartition, kmeans_partition
-from rhcsumo.traces import Traces, load_traces
+from rhcsumo.traces import Traces, fingerprint, load_traces
 
 log = logging.getLogger(__name__)
 
@@ -326,31 +325,24 @@ def cached_model(scenario: HistoryScenario) -> Path:
     """``history.model: auto``: the model learned for this scenario's regions and t2, cached.
 
     The cache file, ``<history.cache_dir>/models/demand-<key>.npz``, is keyed on everything the
-    model depends on: the trace files (names, sizes, mtimes), the history options, the regions
-    (with their box) and t2. A missing entry is learned once (about 10 s on the full traces,
-    without cross-validation); concurrent runs wait for it on a file lock instead of learning
-    it twice. Sweeps over ``regions`` or ``dispatch.period_s`` rely on this.
+    model depends on: the trace files (:func:`rhcsumo.traces.fingerprint`), the history
+    options, the regions (with their box) and t2. A missing entry is learned once (about 10 s
+    on the full traces, without cross-validation); concurrent runs wait for it on a file lock
+    instead of learning it twice. Sweeps over ``regions`` or ``dispatch.period_s`` rely on this.
     """
     cfg = scenario.history
     if cfg.cache_dir is None:
         raise ConfigError("history.model: auto needs history.cache_dir to keep learned models")
-    folder = Path(cfg.traces)
     try:
-        files = sorted(
-            (entry.name, entry.stat().st_size, entry.stat().st_mtime_ns)
-            for entry in os.scandir(folder)
-            if entry.is_file() and entry.name.startswith("new_")
-        )
-    except OSError as exc:
+        traces = fingerprint(Path(cfg.traces))
+    except (TraceError, OSError) as exc:
         raise ConfigError(
             f"history.model: auto learns from history.traces, which cannot be read ({exc})"
         ) from None
-    if not files:
-        raise ConfigError(f"history.model: auto learns from history.traces; {folder} has no traces")
     resolved = scenario.model_dump(mode="json", include={"history", "regions"})
     for key in ("model", "cross_validate", "cache_dir"):
         resolved["history"].pop(key, None)
-    inputs = {"files": files, "t2": scenario.mobility_slot_s(), "version": MODEL_VERSION}
+    inputs = {"traces": traces, "t2": scenario.mobility_slot_s(), "version": MODEL_VERSION}
     key_text = json.dumps({**inputs, **resolved}, sort_keys=True, default=str)
     key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
     target = Path(cfg.cache_dir) / "models" / f"demand-{key}.npz"

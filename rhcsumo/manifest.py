@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
-import os
 import platform
 import subprocess
 import sys
@@ -15,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from rhcsumo.config import Scenario
+from rhcsumo.errors import TraceError
 
 PACKAGES = (
     "rhcsumo",
@@ -103,23 +103,6 @@ def _file_entry(path: Path) -> dict[str, Any]:
     return {"path": str(path), "sha256": sha256_of(path), "bytes": path.stat().st_size}
 
 
-def traces_fingerprint(folder: Path) -> dict[str, Any]:
-    """The trace files by name, size and modification time (hashing their 0.5 GB of content
-    would cost seconds per run; the trace cache is keyed the same way)."""
-    files = sorted(
-        (entry.name, entry.stat().st_size, entry.stat().st_mtime_ns)
-        for entry in os.scandir(folder)
-        if entry.is_file() and entry.name.startswith("new_")
-    )
-    text = ";".join(f"{name}:{size}:{mtime}" for name, size, mtime in files)
-    return {
-        "path": str(folder),
-        "files": len(files),
-        "bytes": sum(size for _, size, _ in files),
-        "fingerprint_sha256": hashlib.sha256(text.encode()).hexdigest(),
-    }
-
-
 def input_checksums(
     scenario: Scenario, network_file: Path, sumo_command: list[str]
 ) -> dict[str, Any]:
@@ -132,10 +115,12 @@ def input_checksums(
         inputs["model"] = _file_entry(model)
     if scenario.regions.geojson is not None and scenario.regions.geojson.is_file():
         inputs["regions_geojson"] = _file_entry(scenario.regions.geojson)
+    from rhcsumo.traces import fingerprint  # lazy: pyarrow
+
     traces = scenario.history.traces
     if scenario.demand.kind == "trace" and traces.is_dir():
-        with contextlib.suppress(OSError):
-            inputs["traces"] = traces_fingerprint(traces)
+        with contextlib.suppress(OSError, TraceError):
+            inputs["traces"] = {"path": str(traces), **fingerprint(traces)}
     if "--route-files" in sumo_command:
         routes = sumo_command[sumo_command.index("--route-files") + 1]
         inputs["routes"] = [_file_entry(Path(f)) for f in routes.split(",") if Path(f).is_file()]

@@ -309,6 +309,7 @@ def run_sweep(
             summaries[run.run_id] = json.loads(marker.read_text(encoding="utf-8"))["summaries"]
             continue
         target.mkdir(exist_ok=True)
+        write_json(target / "params.json", {"params": run.params})
         network = run.scenario.network.path
         resolved = run.scenario.resolved()
         for label in labels[run.run_id]:
@@ -329,13 +330,11 @@ def run_sweep(
                 )
             )
     reused = sum(len(s) for s in summaries.values())
-    for run_id_ in {task.key.split("/")[0] for task in tasks}:
-        write_json(folder / run_id_ / "params.json", {"params": by_run[run_id_].params})
 
     progress = _SweepProgress(len(tasks), runs[0].scenario.simulation.duration_s, show_progress)
 
     def done(task: Task, summary: dict[str, Any]) -> None:
-        rid = task.key.split("/")[0]
+        rid = task.run_dir.parent.name  # <folder>/<run id>/<label>
         summaries[rid][task.label] = summary
         progress.finished(task.key, summary.get("status", "failed"))
         if len(summaries[rid]) == len(labels[rid]):

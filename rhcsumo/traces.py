@@ -38,6 +38,7 @@ from collections.abc import Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -153,6 +154,20 @@ def find_trace_files(folder: Path, taxis: Sequence[str] | None = None) -> list[T
             raise TraceError(f"no trace file for taxi(s) {', '.join(missing[:5])} in {folder}")
         found = {t: found[t] for t in taxis}
     return [TraceFile(cab, path) for cab, path in sorted(found.items())]
+
+
+def fingerprint(folder: Path) -> dict[str, Any]:
+    """The trace files of ``folder`` by name, size and modification time: ``files``, ``bytes``
+    and ``sha256`` of that list, as the trace cache is keyed (hashing the content instead reads
+    all 95 MB of the cabspotting files, 0.14 s from the page cache). What a learned-model cache
+    key and a run's manifest record; TraceError if there are no traces."""
+    stats = [(f.path.name, f.path.stat()) for f in find_trace_files(folder)]
+    text = ";".join(f"{name}:{st.st_size}:{st.st_mtime_ns}" for name, st in stats)
+    return {
+        "files": len(stats),
+        "bytes": sum(st.st_size for _, st in stats),
+        "sha256": hashlib.sha256(text.encode()).hexdigest(),
+    }
 
 
 # ----------------------------------------------------------------------------- parsing one file
