@@ -314,6 +314,10 @@ class DispatchConfig(_Strict):
 
     period_s: float = Field(600.0, gt=0)
     matching_period_s: float = Field(30.0, gt=0)
+    # The paper's assumption: a repositioned taxi follows its order. It is not matched to a
+    # request until it reaches its station, unless this is true (interceptions are counted
+    # either way: ``repositions.parquet``).
+    intercept_repositioning: bool = False
 
 
 class OutputConfig(_Strict):
