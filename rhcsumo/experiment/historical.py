@@ -50,7 +50,7 @@ from rhcsumo.demand import history
 from rhcsumo.demand.fleet import trace_fleet
 from rhcsumo.demand.replay import local_midnight
 from rhcsumo.network.regions import Partition
-from rhcsumo.output.metrics import slot_table
+from rhcsumo.output.metrics import mismatch_summary, slot_table
 
 # Slot counts like ``ceil(7200 / 600)`` must not gain a slot from rounding.
 _EPS = 1e-9
@@ -98,9 +98,10 @@ def _vacant_per_slot(
     partition: Partition,
     gap_s: float,
     present: np.ndarray,
+    occupied: int = 0,
 ) -> np.ndarray:
-    """(slots, regions) counts of fleet taxis vacant, in the network's area (``present``, per
-    record) and in a region at each slot start (unix)."""
+    """(times, regions) counts of fleet taxis vacant (``occupied`` 1: occupied), in the
+    network's area (``present``, per record) and in a region at each time (unix)."""
     k, n = slot_times.size, partition.n
     vacant = np.zeros((k, n), dtype=np.int64)
     if len(window) == 0 or fleet_codes.size == 0 or k == 0:
@@ -120,7 +121,7 @@ def _vacant_per_slot(
     idx = np.where(ok, idx, 0)
     ok &= codes[idx] == code_q
     ok &= slot_times[slot_q] - time[idx] <= gap_s
-    ok &= window["occupied"].to_numpy()[idx] == 0
+    ok &= window["occupied"].to_numpy()[idx] == occupied
     ok &= present[idx]
     lonlat = np.column_stack([window["lon"].to_numpy()[idx], window["lat"].to_numpy()[idx]])
     region = partition.region_of(lonlat, clip=False) if idx.size else np.zeros(0, np.int64)
@@ -140,6 +141,8 @@ def historical_window(
     period_s: float,
     gap_s: float = history.DEFAULT_GAP_S,
     max_snap_m: float = 150.0,
+    matching_period_s: float | None = None,
+    forecast: Any = None,
 ) -> HistoricalWindow:
     """The historical reference of the window [begin_s, end_s) of ``date`` (module docstring).
 
@@ -147,7 +150,10 @@ def historical_window(
     :func:`rhcsumo.demand.history.trips` (with the same ``gap_s``), ``geo`` a
     :class:`rhcsumo.network.geo.GeoNetwork` (or anything with its ``in_boundary``, ``to_xy``,
     ``snap``, ``nearest_midpoint_edge`` and ``network.edge_length_m``, which :func:`trace_fleet`
-    uses) and ``lonlat_partition`` the run's regions in lon/lat.
+    uses) and ``lonlat_partition`` the run's regions in lon/lat. With ``matching_period_s``
+    the vacant taxis are also averaged over the slot's matching ticks (``mean_supply``); with
+    ``forecast`` each slot gets the r^1 an RHC would plan on at its first matching tick, with
+    n_o the fleet's occupied taxis in the area then (``predicted``).
     """
     if not end_s > begin_s:
         raise ValueError(f"the window must end after it begins (got {begin_s} .. {end_s})")
@@ -212,9 +218,33 @@ def historical_window(
     vacant = _vacant_per_slot(
         window, fleet_codes, midnight + starts, lonlat_partition, gap_s, present
     )
-    slots = slot_table(starts, vacant, request_times, request_regions, period_s)
-    mismatch = slots.drop_duplicates("slot")["mismatch"].to_numpy()
-    finite = np.isfinite(mismatch)
+    supply: dict[str, np.ndarray] = {"plan": vacant}  # no plan: what the dispatcher would see
+    predicted = None
+    if matching_period_s:
+        ticks = np.arange(begin_s + matching_period_s, end_s - 1e-6, matching_period_s)
+        tick_vacant = _vacant_per_slot(
+            window, fleet_codes, midnight + ticks, lonlat_partition, gap_s, present
+        )
+        tick_slot = np.floor((ticks - begin_s) / period_s + 1e-9).astype(np.int64)
+        mean = np.full(vacant.shape, np.nan)
+        for k in range(len(starts)):
+            if (tick_slot == k).any():
+                mean[k] = tick_vacant[tick_slot == k].mean(axis=0)
+        supply["mean"] = mean
+    if forecast is not None:
+        from rhcsumo.control.rhc.bookkeeping import ForecastDemand
+
+        busy = _vacant_per_slot(
+            window, fleet_codes, midnight + starts, lonlat_partition, gap_s, present, occupied=1
+        ).sum(axis=1)
+        demand = ForecastDemand(forecast, period_s)
+        plan_s = starts + (matching_period_s or 0.0)
+        predicted = np.array(
+            [demand.steps(t, int(n_o), 1)[0] for t, n_o in zip(plan_s, busy, strict=True)]
+        ).reshape(len(starts), -1)
+    slots = slot_table(
+        starts, vacant, request_times, request_regions, period_s, supply=supply, predicted=predicted
+    )
 
     counts = {
         **fleet.counts,
@@ -234,7 +264,6 @@ def historical_window(
         "idle_km_per_taxi": idle_km / n_taxis if n_taxis else float("nan"),
         "idle_km_unrestricted": float(km[vacant_pair].sum()),
         "occupied_km_unrestricted": float(km[~vacant_pair].sum()),
-        "mismatch_mean": float(np.nanmean(mismatch)) if finite.any() else float("nan"),
-        "mismatch_slots": int(finite.sum()),
+        **mismatch_summary(slots),
     }
     return HistoricalWindow(slots, summary, idle_by_hour, fleet.taxis, counts)

@@ -18,7 +18,7 @@ from rhcsumo.config.dispatchers import RHC_KINDS, dispatcher_label
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.demand.forecast import model_forecast, poisson_forecast, true_mobility
 from rhcsumo.demand.synthetic import initial_taxi_edges, poisson_requests
-from rhcsumo.errors import ConfigError, TraceError, TracesMissingError
+from rhcsumo.errors import ConfigError, RhcsumoError, TraceError, TracesMissingError
 from rhcsumo.network.regions import Partition
 from rhcsumo.network.road import RoadNetwork, edges_by_region, load_network
 
@@ -115,12 +115,33 @@ def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
         demand.min_trip_distance_m,
     )
     inputs = _with_placed_fleet(scenario, network, partition, region_edges, requests, "poisson", {})
-    if not _rhc_kinds(scenario):
-        return inputs
     forecast = poisson_forecast(
         demand.rates(partition.n), region_edges, demand.destination, int(scenario.dispatch.period_s)
     )
     return dataclasses.replace(inputs, forecast=forecast)
+
+
+def load_checked_model(regions_scenario: Scenario, lonlat: Any) -> Any:
+    from rhcsumo.demand.learning import model_file_for_run
+    from rhcsumo.demand.model import DemandModel
+
+    model_file = model_file_for_run(regions_scenario)
+    model = DemandModel.load(model_file)
+    check_model_regions(model, lonlat, model_file)
+    return model
+
+
+def measuring_forecast(load_model: Any, date: Any, period_s: float) -> Any:
+    """The forecast a dispatcher without one is measured against (the plan's mismatch, the
+    RHC's r^1), or None, with one log line, when the model cannot be had: a run never fails
+    for a measurement."""
+    try:
+        forecast = model_forecast(load_model(), date)
+        forecast.check_period(period_s)
+    except (RhcsumoError, ValueError, OSError) as exc:
+        log.info("no forecast r^1 for the plan's mismatch: %s", exc)
+        return None
+    return forecast
 
 
 def _rhc_kinds(scenario: Scenario) -> set[str]:
@@ -270,6 +291,12 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             # the day's replayed trips, by the run's own request builder over the whole day
             day = trace_requests(trips, geo, edge_region, demand.date, 0, 86_400, demand.max_snap_m)
             true_C = true_mobility(day.requests, lonlat.n, scenario.dispatch.period_s)
+    else:  # the forecast r^1 of the plan's mismatch, if the model is at hand
+        forecast = measuring_forecast(
+            lambda: model if traces is None else load_checked_model(regions_scenario, lonlat),
+            demand.date,
+            scenario.dispatch.period_s,
+        )
     requests = window.requests
     outside = (requests["origin_region"] < 0).to_numpy()
     counts = {**window.counts, "requests_outside_regions": int(outside.sum())}

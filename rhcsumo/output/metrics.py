@@ -90,6 +90,35 @@ def space_mean_speed(distance_m: np.ndarray, moving_time_s: np.ndarray) -> float
 # A request time within this of a slot boundary belongs to the later slot.
 _SLOT_EPS = 1e-6
 
+# The supply sides of the mismatch forms of a slot (columns of ``slots.parquet``), and the
+# demand sides: see ``docs/metrics.md``.
+SUPPLY_FORMS = {
+    "plan": "plan_supply",  # the plan's supply: RHC's rounded X^1, else the vacant taxis it saw
+    "after": "after_supply",  # right after the orders, taxis under way at their targets
+    "mean": "mean_supply",  # the time average over the slot's matching ticks
+    "start": "vacant",  # at the slot's first step
+}
+DEMAND_FORMS = {"predicted": "predicted", "realised": "requests"}
+
+
+def requests_per_slot(
+    slot_starts: np.ndarray,
+    n_regions: int,
+    request_times: np.ndarray,
+    request_regions: np.ndarray,
+    period_s: float,
+) -> np.ndarray:
+    """(slots, regions) requests arising in each slot and region; a request outside the slots
+    or in no region (-1) is not counted."""
+    k = len(slot_starts)
+    requests = np.zeros((k, n_regions), dtype=np.int64)
+    if np.size(request_times) and k:
+        slot = np.floor((request_times - slot_starts[0]) / period_s + _SLOT_EPS).astype(np.int64)
+        regions = np.asarray(request_regions)
+        keep = (slot >= 0) & (slot < k) & (regions >= 0) & (regions < n_regions)
+        np.add.at(requests, (slot[keep], regions[keep]), 1)
+    return requests
+
 
 def slot_table(
     slot_starts: np.ndarray,
@@ -97,29 +126,98 @@ def slot_table(
     request_times: np.ndarray,
     request_regions: np.ndarray,
     period_s: float,
+    supply: dict[str, np.ndarray] | None = None,
+    predicted: np.ndarray | None = None,
+    weight: np.ndarray | None = None,
 ) -> pd.DataFrame:
     """One row per (slot, region): vacant taxis at the slot's start, requests arising in it, and
-    the slot's supply-demand mismatch (same value on every row of a slot). A request outside
-    the slots or in no region (-1) is not counted; no slot (a run stopped before its first
-    one) is an empty table."""
+    the slot's supply-demand mismatch in each form (same value on every row of a slot).
+
+    ``supply`` maps ``plan``, ``after`` and ``mean`` to (slots, regions) counts (a form not
+    given, or a slot's NaN row, has NaN mismatch); ``predicted`` is the (slots, regions)
+    forecast r^1 of each slot's plan; ``weight`` the slot's weight in a weighted mean (its
+    vacant taxis at the plan tick; by default those at its start). ``mismatch`` is the legacy
+    name of ``mismatch_start_realised``. A request outside the slots or in no region (-1) is
+    not counted; no slot (a run stopped before its first one) is an empty table."""
+    vacant_per_region = np.asarray(vacant_per_region)
     k, n = vacant_per_region.shape
-    requests = np.zeros((k, n), dtype=np.int64)
-    if request_times.size and k:
-        slot = np.floor((request_times - slot_starts[0]) / period_s + _SLOT_EPS).astype(np.int64)
-        regions = np.asarray(request_regions)
-        keep = (slot >= 0) & (slot < k) & (regions >= 0) & (regions < n)
-        np.add.at(requests, (slot[keep], regions[keep]), 1)
-    mismatch = np.array(
-        [supply_demand_mismatch(vacant_per_region[i], requests[i]) for i in range(k)],
-        dtype=float,
-    )
-    return pd.DataFrame(
-        {
-            "slot": np.repeat(np.arange(k), n),
-            "start_s": np.repeat(slot_starts, n),
-            "region": np.tile(np.arange(n), k),
-            "vacant": vacant_per_region.reshape(-1).astype(np.int64),
-            "requests": requests.reshape(-1),
-            "mismatch": np.repeat(mismatch, n),
-        }
-    )
+    requests = requests_per_slot(slot_starts, n, request_times, request_regions, period_s)
+    nan = np.full((k, n), np.nan)
+    sides = {
+        "plan_supply": nan,
+        "after_supply": nan,
+        "mean_supply": nan,
+        **{
+            SUPPLY_FORMS[name]: np.asarray(v, float).reshape(k, n)
+            for name, v in (supply or {}).items()
+        },
+        "vacant": vacant_per_region,
+    }
+    demand = {
+        "predicted": nan if predicted is None else np.asarray(predicted, float).reshape(k, n),
+        "requests": requests,
+    }
+    if weight is None:
+        weight = vacant_per_region.sum(axis=1)
+    table = {
+        "slot": np.repeat(np.arange(k), n),
+        "start_s": np.repeat(np.asarray(slot_starts, dtype=float), n),
+        "region": np.tile(np.arange(n), k),
+        "vacant": vacant_per_region.reshape(-1).astype(np.int64),
+        "requests": requests.reshape(-1),
+        "plan_supply": sides["plan_supply"].reshape(-1),
+        "after_supply": sides["after_supply"].reshape(-1),
+        "mean_supply": sides["mean_supply"].reshape(-1),
+        "predicted": demand["predicted"].reshape(-1),
+        "weight": np.repeat(np.asarray(weight, dtype=float), n),
+    }
+    for s_name, s_column in SUPPLY_FORMS.items():
+        for d_name, d_column in DEMAND_FORMS.items():
+            values = [_mismatch_or_nan(sides[s_column][i], demand[d_column][i]) for i in range(k)]
+            table[f"mismatch_{s_name}_{d_name}"] = np.repeat(np.array(values, dtype=float), n)
+    table["mismatch"] = table["mismatch_start_realised"]
+    return pd.DataFrame(table)
+
+
+def _mismatch_or_nan(supply: np.ndarray, demand: np.ndarray) -> float:
+    if np.isnan(supply).any() or np.isnan(demand).any():
+        return float("nan")
+    return supply_demand_mismatch(supply, demand)
+
+
+def mismatch_summary(slots: pd.DataFrame) -> dict[str, float]:
+    """Every mismatch form of ``slots`` over its slots: ``mismatch_<supply>_<demand>`` weighted by
+    the slots' ``weight`` (their vacant taxis), ``..._unweighted`` the plain mean over slots
+    where the form is defined; ``mismatch_mean`` is the legacy unweighted slot-start form."""
+    per_slot = slots.drop_duplicates("slot")
+    weight = per_slot["weight"].to_numpy(dtype=float) if "weight" in per_slot else None
+    out: dict[str, float] = {}
+    for s_name in SUPPLY_FORMS:
+        for d_name in DEMAND_FORMS:
+            key = f"mismatch_{s_name}_{d_name}"
+            if key not in per_slot:
+                continue
+            m = per_slot[key].to_numpy(dtype=float)
+            ok = np.isfinite(m)
+            out[f"{key}_unweighted"] = float(m[ok].mean()) if ok.any() else float("nan")
+            if weight is not None:
+                w_ok = ok & np.isfinite(weight) & (weight > 0)
+                out[key] = (
+                    float(np.average(m[w_ok], weights=weight[w_ok])) if w_ok.any() else float("nan")
+                )
+    legacy = per_slot["mismatch"].to_numpy(dtype=float) if "mismatch" in per_slot else np.zeros(0)
+    finite = np.isfinite(legacy)
+    out["mismatch_mean"] = float(legacy[finite].mean()) if finite.any() else float("nan")
+    out["mismatch_slots"] = int(finite.sum())
+    return out
+
+
+def tick_mismatch(counts: np.ndarray, slot: np.ndarray, per_slot_demand: np.ndarray) -> np.ndarray:
+    """The mismatch of each matching tick's vacant taxis per region (``counts``, (ticks, n))
+    against the demand of its slot (``per_slot_demand[slot]``); NaN for a tick before the first
+    slot or whose slot's demand is unknown."""
+    out = np.full(len(counts), np.nan)
+    for t, k in enumerate(np.asarray(slot, dtype=np.int64)):
+        if 0 <= k < len(per_slot_demand):
+            out[t] = _mismatch_or_nan(np.asarray(counts[t], float), per_slot_demand[k])
+    return out

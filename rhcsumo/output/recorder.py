@@ -3,8 +3,12 @@
 - distances: every step, each taxi's odometer increase is charged to the state it was in
   (vacant, to pickup, occupied), so that idle and occupied kilometres add up per taxi;
 - ``steps``: a row per matching tick (fleet states, open and assigned requests, totals);
-- ``slots``: the vacant taxis per region at the first step of each dispatch slot, with the
-  slot's requests per region and the supply-demand mismatch;
+- ``slots``: per dispatch slot and region the supply in each of its forms (at the slot's first
+  step, the plan's, right after the orders, the time average over the matching ticks), the
+  forecast r^1 and the realised requests, and the slot's mismatch in each form
+  (:func:`~rhcsumo.output.metrics.slot_table`);
+- ``repositions``: each repositioning order and what became of it
+  (:mod:`~rhcsumo.output.repositions`, filled in by the loop);
 - ``requests``: each request's life cycle (:class:`~rhcsumo.output.tracking.RequestTracker`);
 - ``taxis``: each taxi's kilometres by state;
 - ``resources``: memory and wall time against simulated time (not deterministic).
@@ -24,9 +28,12 @@ import pandas as pd
 from rhcsumo.output.metrics import (
     N_TAXI_STATES,
     accumulate_state_distance,
+    requests_per_slot,
     slot_table,
     state_distance_km,
+    tick_mismatch,
 )
+from rhcsumo.output.repositions import ORDER_COLUMNS
 from rhcsumo.output.tracking import RequestTracker
 from rhcsumo.sim.states import TaxiState
 from rhcsumo.sim.types import FleetSnapshot, Reservation
@@ -61,6 +68,12 @@ class Recorder:
         self.step_rows: list[dict[str, Any]] = []
         self.slot_starts: list[float] = []
         self.slot_vacant: list[np.ndarray] = []
+        # per slot index: (plan supply, predicted r^1 or None, vacant N, supply after orders)
+        self.plans: dict[int, tuple[np.ndarray, np.ndarray | None, int, np.ndarray]] = {}
+        self.tick_slot: list[int] = []
+        self.tick_vacant: list[np.ndarray] = []
+        self.reposition_orders: pd.DataFrame | None = None  # set by the loop at the end
+        self.abandoned_assigned = 0
         self.resource_rows: list[dict[str, float]] = []
         self.abandoned = 0
         self.orders_refused = 0
@@ -90,9 +103,23 @@ class Recorder:
     def track(self, now_s: float, reservations: list[Reservation]) -> None:
         self.tracker.update(now_s, reservations)
 
-    def abandon(self, person: str, now_s: float) -> None:
-        self.tracker.abandon(person, now_s)
+    def abandon(self, person: str, now_s: float, assigned: bool = False) -> None:
+        self.tracker.abandon(person, now_s, assigned)
         self.abandoned += 1
+        self.abandoned_assigned += assigned
+
+    def plan(
+        self,
+        slot: int,
+        supply: np.ndarray,
+        predicted: np.ndarray | None,
+        vacant: int,
+        after: np.ndarray,
+    ) -> None:
+        """The plan tick of ``slot``: the plan's supply per region, the forecast r^1 it is held
+        against, the vacant taxis N it had, and the supply right after its orders."""
+        if slot >= 0:
+            self.plans[slot] = (np.asarray(supply, float), predicted, vacant, np.asarray(after))
 
     def slot(self, start_s: float, fleet: FleetSnapshot, partition: Any) -> None:
         """The vacant taxis per region at the start of a dispatch slot."""
@@ -111,7 +138,17 @@ class Recorder:
         vehicles_running: int,
         teleports: int,
         in_service_traces: int | None = None,
+        slot: int = -1,
+        since_plan_s: float = float("nan"),
+        vacant_by_region: np.ndarray | None = None,
+        under_way: int = 0,
     ) -> None:
+        """A matching tick, after its orders: ``vacant_by_region`` are the vacant taxis per
+        region then (those just assigned not counted), ``since_plan_s`` the time since the
+        slot's plan tick."""
+        if vacant_by_region is not None:
+            self.tick_slot.append(slot)
+            self.tick_vacant.append(np.asarray(vacant_by_region))
         state = fleet.state
         km = state_distance_km(self.distance_m)
         moving = state >= 0
@@ -131,6 +168,9 @@ class Recorder:
                 "served_total": self.tracker.picked_up,
                 "delivered_total": self.tracker.delivered,
                 "abandoned_total": self.abandoned,
+                "slot": slot,
+                "since_plan_s": since_plan_s,
+                "under_way": under_way,
                 "idle_km_total": km["idle_km"],
                 "occupied_km_total": km["occupied_km"],
                 "taxi_mean_speed_mps": float(fleet.speed_mps[moving].mean())
@@ -156,13 +196,42 @@ class Recorder:
     def tables(self, n_regions: int, dispatch_period_s: float) -> dict[str, pd.DataFrame]:
         vacant = np.array(self.slot_vacant).reshape(-1, n_regions)
         requests = self.requests
+        starts = np.asarray(self.slot_starts, dtype=float)
+        k = len(starts)
+        plan, predicted, after, mean = (np.full((k, n_regions), np.nan) for _ in range(4))
+        weight = vacant.sum(axis=1).astype(float)
+        for slot, (supply, r1, n_vacant, after_orders) in self.plans.items():
+            if slot < k:
+                plan[slot], after[slot], weight[slot] = supply, after_orders, n_vacant
+                if r1 is not None:
+                    predicted[slot] = r1
+        tick_slot = np.asarray(self.tick_slot, dtype=np.int64)
+        tick_vacant = np.array(self.tick_vacant, dtype=float).reshape(-1, n_regions)
+        for slot in range(k):
+            mine = tick_slot == slot
+            if mine.any():
+                mean[slot] = tick_vacant[mine].mean(axis=0)
         slots = slot_table(
-            np.asarray(self.slot_starts, dtype=float),
+            starts,
             vacant,
             requests["time_s"].to_numpy(),
             requests["origin_region"].to_numpy(),
             dispatch_period_s,
+            supply={"plan": plan, "after": after, "mean": mean},
+            predicted=predicted,
+            weight=weight,
         )
+        steps = pd.DataFrame(self.step_rows)
+        if len(tick_slot) == len(steps) and len(steps):
+            realised = requests_per_slot(
+                starts,
+                n_regions,
+                requests["time_s"].to_numpy(),
+                requests["origin_region"].to_numpy(),
+                dispatch_period_s,
+            )
+            steps["mismatch_realised"] = tick_mismatch(tick_vacant, tick_slot, realised)
+            steps["mismatch_predicted"] = tick_mismatch(tick_vacant, tick_slot, predicted)
         taxis = pd.DataFrame(
             {
                 "taxi_id": self.taxi_ids,
@@ -173,9 +242,13 @@ class Recorder:
             }
         )
         taxis["idle_km"] = taxis["vacant_km"] + taxis["to_pickup_km"]
+        orders = self.reposition_orders
+        if orders is None:
+            orders = pd.DataFrame(columns=ORDER_COLUMNS)
         return {
-            "steps": pd.DataFrame(self.step_rows),
+            "steps": steps,
             "slots": slots,
+            "repositions": orders,
             "requests": self.tracker.table(requests),
             "taxis": taxis,
             "resources": pd.DataFrame(self.resource_rows, columns=RESOURCE_COLUMNS),

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rhcsumo.output.metrics import space_mean_speed, wait_statistics
+from rhcsumo.output.metrics import mismatch_summary, space_mean_speed, wait_statistics
+from rhcsumo.output.repositions import reposition_summary
 
 # Summary keys that depend on the machine and the clock, not on the scenario and seed.
 WALL_CLOCK_KEYS = (
@@ -41,7 +42,12 @@ def summarize(
     outcome = requests["outcome"]
     served = int(outcome.isin(["onboard", "delivered"]).sum())
     total = len(requests)
-    mismatch = slots.drop_duplicates("slot")["mismatch"].to_numpy()
+    abandoned = outcome == "abandoned"
+    after_assignment = (
+        requests["abandoned_assigned"].to_numpy(bool)
+        if "abandoned_assigned" in requests
+        else np.zeros(total, bool)
+    )
     vehicles = tripinfo["vehicles"]
     taxi_set = set(taxis["taxi_id"])
     background = [v for k, v in vehicles.items() if k not in taxi_set]
@@ -57,7 +63,9 @@ def summarize(
         "requests_total": total,
         "requests_served": served,
         "requests_delivered": int((outcome == "delivered").sum()),
-        "requests_abandoned": int((outcome == "abandoned").sum()),
+        "requests_abandoned": int(abandoned.sum()),
+        "requests_abandoned_unassigned": int((abandoned & ~after_assignment).sum()),
+        "requests_abandoned_assigned": int((abandoned & after_assignment).sum()),
         "requests_open_at_end": int((outcome == "open").sum()),
         "requests_unserved": total - served,
         "service_rate": served / total if total else float("nan"),
@@ -65,10 +73,7 @@ def summarize(
         **km,
         "idle_km_per_taxi": km["idle_km"] / n_taxis,
         "occupied_km_sumo": sumo_occupied / 1000,
-        "mismatch_mean": float(np.nanmean(mismatch))
-        if np.isfinite(mismatch).any()
-        else float("nan"),
-        "mismatch_slots": int(np.isfinite(mismatch).sum()),
+        **mismatch_summary(slots),
         "vehicles_total": len(all_vehicles),
         "background_vehicles": len(background),
         "mean_speed_mps": _mean_speed(all_vehicles),
@@ -84,6 +89,8 @@ def summarize(
         "teleports": teleports,
         "orders_refused": orders_refused,
     }
+    if "repositions" in tables:
+        summary.update(reposition_summary(tables["repositions"]))
     return summary
 
 

@@ -1,8 +1,9 @@
 """Request life cycles from successive reservation polls (pure: no SUMO here).
 
 A request is *served* once it is picked up, *delivered* once its reservation disappears after the
-pickup, *abandoned* when the harness removes it after waiting unassigned too long, and *open* at
-the end otherwise. Times are the simulation times of the polls that first saw each change.
+pickup, *abandoned* when the harness removes it after waiting too long for its pickup (assigned
+to a taxi or not: ``abandoned_assigned`` says which), and *open* at the end otherwise. Times
+are the simulation times of the polls that first saw each change.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ class RequestLife:
     pickup_s: float = math.nan
     dropoff_s: float = math.nan
     abandoned_s: float = math.nan
+    abandoned_assigned: bool = False
 
 
 class RequestTracker:
@@ -61,8 +63,9 @@ class RequestTracker:
                 self.delivered += 1
         self._active = present
 
-    def abandon(self, person: str, now_s: float) -> None:
+    def abandon(self, person: str, now_s: float, assigned: bool = False) -> None:
         self.lives[person].abandoned_s = now_s
+        self.lives[person].abandoned_assigned = assigned
         self._active.discard(person)
 
     def table(self, requests: pd.DataFrame) -> pd.DataFrame:
@@ -72,6 +75,7 @@ class RequestTracker:
         out["reservation_id"] = [life.reservation_id for life in lives]
         for column in ("assigned_s", "pickup_s", "dropoff_s", "abandoned_s"):
             out[column] = np.array([getattr(life, column) for life in lives], dtype=float)
+        out["abandoned_assigned"] = np.array([life.abandoned_assigned for life in lives], bool)
         out["wait_s"] = out["pickup_s"] - out["time_s"]
         outcome = np.full(len(out), "open", dtype=object)
         outcome[out["abandoned_s"].notna().to_numpy()] = "abandoned"

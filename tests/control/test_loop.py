@@ -65,11 +65,32 @@ def _context(taxis: list[str], starts: list[str], forecast=None) -> DispatchCont
     )
 
 
-def _run(dispatcher, taxis, starts, requests, end_s=300.0, depart_s=0.0, max_wait_s=900.0):
+def _run(
+    dispatcher,
+    taxis,
+    starts,
+    requests,
+    end_s=300.0,
+    depart_s=0.0,
+    max_wait_s=900.0,
+    intercept=False,
+    forecast=None,
+):
     sim = FakeSimulator(EDGES, EDGE_XY, taxis, starts, depart_s=depart_s, speed_mps=10.0)
     recorder = Recorder(requests, taxis, starts)
     clock = Clock(0.0, end_s, 1.0, 30.0, 300.0, 60.0)
-    Controller(clock, requests, PARTITION, max_wait_s, dispatcher, sim, recorder).run()
+    Controller(
+        clock,
+        requests,
+        PARTITION,
+        max_wait_s,
+        dispatcher,
+        sim,
+        recorder,
+        forecast=forecast,
+        intercept_repositioning=intercept,
+        edge_xy=dict(zip(EDGES, EDGE_XY, strict=True)),
+    ).run()
     return sim, recorder, recorder.tables(PARTITION.n, 300.0)
 
 
@@ -115,7 +136,7 @@ def test_a_taxi_dispatched_while_repositioning_splits_its_km():
         plans={30.0: [Reposition("a", "e9", 50.0)]},
         matches={60.0: [("a", "r0")]},
     )
-    sim, _, tables = _run(d, ["a"], ["e0"], _requests([(40.0, 5, 2)]))
+    sim, _, tables = _run(d, ["a"], ["e0"], _requests([(40.0, 5, 2)]), intercept=True)
     taxi = tables["taxis"].iloc[0]
     assert taxi["vacant_km"] == pytest.approx(0.3)
     assert taxi["to_pickup_km"] == pytest.approx(0.2)
@@ -125,7 +146,38 @@ def test_a_taxi_dispatched_while_repositioning_splits_its_km():
     assert request["pickup_s"] == 80.0 and request["dropoff_s"] == 110.0
     assert sim.arrivals == []  # intercepted: it never reached e9
     assert sim.snapshot().edge[0] == "e2"
+    order = tables["repositions"].iloc[0]
+    assert order["outcome"] == "intercepted" and order["ended_s"] == 60.0
+    assert order["km"] == pytest.approx(0.3) and order["target_region"] == 1
 
+
+def test_a_taxi_under_way_is_not_matched_until_it_reaches_its_station():
+    # a is sent from x=0 to x=900 (90 s at 10 m/s) at t=30; a request at x=500 appears at 40 s.
+    # The loop does not offer a while it drives, and refuses an assignment of it regardless.
+    context = _context(["a"], ["e0"])
+    d = Scripted(
+        context,
+        plans={30.0: [Reposition("a", "e9", 50.0)]},
+        matches={60.0: [("a", "r0")], 150.0: [("a", "r0")]},
+    )
+    seen: list[tuple[float, set]] = []
+    match = d.match
+
+    def recording_match(now_s, fleet, open_requests, repositioned):
+        seen.append((now_s, set(repositioned)))
+        return match(now_s, fleet, open_requests, repositioned)
+
+    d.match = recording_match
+    sim, rec, tables = _run(d, ["a"], ["e0"], _requests([(40.0, 5, 2)]))
+    assert dict(seen)[60.0] == {"a"} and dict(seen)[150.0] == set()
+    assert [a.time_s for a in sim.arrivals] == [120.0]
+    assert rec.orders_refused == 1  # the assignment at 60 s
+    order = tables["repositions"].iloc[0]
+    assert order["outcome"] == "arrived" and order["ended_s"] == 120.0
+    assert order["km"] == pytest.approx(0.9)
+    assert tables["requests"].iloc[0]["assigned_s"] == 151.0  # seen at the next poll
+    steps = tables["steps"].set_index("time_s")
+    assert steps.loc[60.0, "under_way"] == 1 and steps.loc[150.0, "under_way"] == 0
 
 def test_orders_the_simulator_refuses_are_counted():
     context = _context(["a", "b", "late"], ["e0", "e1", "e2"])
@@ -151,6 +203,23 @@ def test_a_request_waiting_too_long_is_abandoned_and_counted():
     request = tables["requests"].iloc[0]
     assert request["outcome"] == "abandoned" and request["abandoned_s"] == 90.0  # waited 85 s
     assert tables["steps"]["abandoned_total"].iloc[-1] == 1 and rec.abandoned == 1
+    assert not request["abandoned_assigned"]
+
+
+def test_an_assigned_request_waiting_too_long_is_abandoned_and_its_taxi_released():
+    # a at x=0 is given a request at x=900 at 30 s: 90 s away, but the passenger gives up after
+    # 60 s (at the 90 s tick); a is vacant again where it is and serves the next request
+    d = Scripted(_context(["a"], ["e0"]), matches={30.0: [("a", "r0")], 120.0: [("a", "r1")]})
+    sim, rec, tables = _run(
+        d, ["a"], ["e0"], _requests([(5.0, 9, 4), (100.0, 5, 6)]), max_wait_s=60.0
+    )
+    first, second = tables["requests"].iloc[0], tables["requests"].iloc[1]
+    assert first["outcome"] == "abandoned" and first["abandoned_s"] == 90.0
+    assert first["abandoned_assigned"] and first["assigned_s"] == 31.0
+    assert second["outcome"] == "delivered" and second["assigned_s"] == 121.0
+    assert rec.abandoned_assigned == 1
+    # the released taxi drove 600 m towards x=900 (to-pickup), then 100 m back to x=500
+    assert tables["taxis"].iloc[0]["to_pickup_km"] == pytest.approx(0.6 + 0.1)
 
 
 def test_rhc_orders_go_to_each_taxis_own_station_and_arrive():
@@ -177,7 +246,7 @@ def test_rhc_orders_go_to_each_taxis_own_station_and_arrive():
         return orders
 
     d.plan = recording_plan
-    sim, _, tables = _run(d, taxis, starts, _requests([]), end_s=600.0)
+    sim, _, tables = _run(d, taxis, starts, _requests([]), end_s=600.0, forecast=forecast)
     assert sorted(o.taxi for o in sent) == taxis  # all three sent east, once
     for order in sent:
         i = taxis.index(order.taxi)
@@ -189,3 +258,43 @@ def test_rhc_orders_go_to_each_taxis_own_station_and_arrive():
     # every metre was driven vacant, and the odometers add up to the km recorded
     assert tables["taxis"]["vacant_km"].sum() == pytest.approx(final.odometer_m.sum() / 1000)
     assert tables["slots"].query("start_s == 300")["vacant"].tolist() == [0, 3]
+    # the plan's forms: all three planned east against an r^1 all in the east
+    slot0 = tables["slots"].query("slot == 0")
+    assert slot0["plan_supply"].tolist() == [0.0, 3.0]
+    assert slot0["after_supply"].tolist() == [0.0, 3.0]  # under way, counted at their targets
+    assert slot0["vacant"].tolist() == [3, 0]  # at the slot's first step, before the orders
+    assert slot0["mismatch_plan_predicted"].iloc[0] == pytest.approx(0.0)
+    assert slot0["mismatch_start_predicted"].iloc[0] == pytest.approx(2.0)
+    # the loop's r^1 is the one the RHC planned on
+    steps = d.tables()["rhc_steps"]
+    assert slot0["predicted"].tolist() == pytest.approx(steps["predicted_requests"].iloc[0])
+    assert steps["J_E1_rounded"].iloc[0] == pytest.approx(0.0)
+    # the time average lies between: the taxis cross the border during the slot
+    mean = slot0["mean_supply"].to_numpy()
+    assert 0 < mean[1] < 3 and mean.sum() == pytest.approx(3.0)
+    assert (tables["repositions"]["outcome"] == "arrived").all()
+    since = tables["steps"].query("slot == 0")["since_plan_s"]
+    assert since.iloc[0] == 0.0 and since.is_monotonic_increasing
+
+
+def test_a_taxi_that_stays_in_its_region_is_not_charged_a_distance():
+    # all demand in the west, where the taxis are: staying costs nothing, so nothing is sent
+    n = 2
+    r_hat = np.tile([12.0, 0.0], (24, 1))
+    forecast = Forecast(
+        r_hat=r_hat,
+        r_lo=r_hat,
+        r_hi=r_hat,
+        pd=np.tile([0.5, 0.5], (24, 1)),
+        C=np.broadcast_to(np.eye(n), (288, n, n)).copy(),
+        slot_s=3600,
+        mobility_slot_s=300,
+    )
+    taxis, starts = ["a", "b"], ["e0", "e3"]
+    d = RhcDispatcher(_context(taxis, starts, forecast), RhcDispatcherConfig(kind="rhc"))
+    _, _, tables = _run(d, taxis, starts, _requests([]), end_s=300.0, forecast=forecast)
+    step = d.tables()["rhc_steps"].iloc[0]
+    assert step["moved"] == 0
+    assert step["J_D_km"] == pytest.approx(0.0, abs=1e-6)
+    assert step["J_D_km_rounded"] == pytest.approx(0.0, abs=1e-6)
+    assert step["rounding_loss"] == pytest.approx(0.0, abs=1e-6)

@@ -175,7 +175,9 @@ def test_idle_and_occupied_km_by_hand():
 def test_slots_vacant_requests_and_mismatch_by_hand():
     hw = toy_window()
     slots = hw.slots
-    assert list(slots.columns) == ["slot", "start_s", "region", "vacant", "requests", "mismatch"]
+    assert list(slots.columns)[:5] == ["slot", "start_s", "region", "vacant", "requests"]
+    assert (slots["plan_supply"] == slots["vacant"]).all()  # no plan: the vacant taxis it saw
+    assert slots["after_supply"].isna().all() and slots["predicted"].isna().all()
     assert slots["start_s"].unique().tolist() == [BASE + 1000, BASE + 1600, BASE + 2200]
     vacant = slots.pivot(index="slot", columns="region", values="vacant").to_numpy()
     requests = slots.pivot(index="slot", columns="region", values="requests").to_numpy()

@@ -36,6 +36,27 @@ REQUESTS = [
 ]
 
 
+FORMS = [
+    f"mismatch_{s}_{d}"
+    for s in ("plan", "after", "mean", "start")
+    for d in ("predicted", "realised")
+]
+SLOT_COLUMNS = [
+    "slot",
+    "start_s",
+    "region",
+    "vacant",
+    "requests",
+    "plan_supply",
+    "after_supply",
+    "mean_supply",
+    "predicted",
+    "weight",
+    *FORMS,
+    "mismatch",
+]
+
+
 def table() -> pd.DataFrame:
     times = np.array([t for t, _ in REQUESTS])
     regions = np.array([j for _, j in REQUESTS])
@@ -44,7 +65,7 @@ def table() -> pd.DataFrame:
 
 def test_layout_one_row_per_slot_and_region():
     t = table()
-    assert list(t.columns) == ["slot", "start_s", "region", "vacant", "requests", "mismatch"]
+    assert list(t.columns) == SLOT_COLUMNS
     assert t["slot"].tolist() == [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3]
     assert t["region"].tolist() == [0, 1, 2] * 4
     assert t["start_s"].tolist() == np.repeat(STARTS, 3).tolist()
@@ -114,15 +135,56 @@ def test_no_slot_is_an_empty_table_and_requests_in_no_region_are_not_counted():
     from rhcsumo.output.metrics import slot_table
 
     empty = slot_table(np.zeros(0), np.zeros((0, 3)), np.array([5.0]), np.array([1]), 600.0)
-    assert empty.empty and list(empty.columns) == [
-        "slot",
-        "start_s",
-        "region",
-        "vacant",
-        "requests",
-        "mismatch",
-    ]
+    assert empty.empty and list(empty.columns) == SLOT_COLUMNS
     one = slot_table(
         np.array([0.0]), np.array([[1, 1, 0]]), np.array([5.0, 6.0]), np.array([-1, 2]), 600.0
     )
     assert one["requests"].tolist() == [0, 0, 1]  # the -1 is not the last region's
+
+
+def test_each_mismatch_form_pairs_its_supply_with_its_demand():
+    starts = np.array([0.0, 600.0])
+    vacant = np.array([[4, 0], [2, 2]])
+    plan = np.array([[2.0, 2.0], [1.0, 3.0]])
+    after = np.array([[3.0, 1.0], [np.nan, np.nan]])  # no plan tick in slot 1: undefined
+    predicted = np.array([[1.0, 1.0], [0.0, 4.0]])
+    # realised: slot 0 one request in each region, slot 1 two in region 0
+    t = slot_table(
+        starts,
+        vacant,
+        np.array([10.0, 20.0, 700.0, 800.0]),
+        np.array([0, 1, 0, 0]),
+        600.0,
+        supply={"plan": plan, "after": after},
+        predicted=predicted,
+        weight=np.array([4.0, 4.0]),
+    )
+    per_slot = t.drop_duplicates("slot").set_index("slot")
+    assert per_slot.loc[0, "mismatch_plan_predicted"] == pytest.approx(0.0)
+    assert per_slot.loc[1, "mismatch_plan_predicted"] == pytest.approx(0.5)  # |1/4-0|+|3/4-1|
+    assert per_slot.loc[0, "mismatch_start_realised"] == pytest.approx(1.0)  # |1-1/2|+|0-1/2|
+    assert per_slot.loc[1, "mismatch_start_realised"] == pytest.approx(1.0)  # |1/2-1|+|1/2-0|
+    assert per_slot.loc[0, "mismatch_after_realised"] == pytest.approx(0.5)
+    assert np.isnan(per_slot.loc[1, "mismatch_after_realised"])
+    assert np.isnan(per_slot.loc[0, "mismatch_mean_realised"])  # not given at all
+    assert (t["mismatch"] == t["mismatch_start_realised"]).all()
+
+
+def test_the_summary_weights_slots_by_their_vacant_taxis_and_names_the_plain_mean():
+    from rhcsumo.output.metrics import mismatch_summary
+
+    starts = np.array([0.0, 600.0])
+    t = slot_table(
+        starts,
+        np.array([[3, 0], [1, 0]]),  # slot 0: 3 vacant in region 0; slot 1: 1
+        np.array([10.0, 700.0]),
+        np.array([0, 1]),  # slot 0 demand in region 0 (mismatch 0), slot 1 in 1 (mismatch 2)
+        600.0,
+        weight=np.array([3.0, 1.0]),
+    )
+    out = mismatch_summary(t)
+    assert out["mismatch_start_realised_unweighted"] == pytest.approx(1.0)
+    assert out["mismatch_start_realised"] == pytest.approx((3 * 0 + 1 * 2) / 4)
+    assert out["mismatch_mean"] == pytest.approx(1.0)  # the legacy key: unweighted
+    assert np.isnan(out["mismatch_plan_predicted"])  # no plan given
+    assert out["mismatch_slots"] == 2

@@ -98,3 +98,44 @@ def expected_positions(X1: np.ndarray, C1: np.ndarray, W: np.ndarray) -> np.ndar
     """The paper's predicted end-of-step position P_i = X_i^1 C^1 W_i (eq. EP), (N, 2)."""
     p = np.asarray(X1, dtype=float) @ np.asarray(C1, dtype=float)  # (N, n)
     return np.einsum("in,inc->ic", p, np.asarray(W, dtype=float))
+
+
+class ForecastDemand:
+    """The requests Algorithm 1 plans on at each step, from a forecast
+    (:class:`rhcsumo.demand.forecast.Forecast`): r (and its interval) updated with n_o at the
+    start of each t1 slot, the paper's "update r", then r^k of the next T steps. The RHC plans
+    on it, and the loop computes the same r^1 for every other dispatcher, so that the plan's
+    mismatch compares across dispatchers."""
+
+    def __init__(self, forecast, period_s: float) -> None:
+        self.forecast = forecast
+        self.period_s = float(period_s)
+        self._h1: int | None = None
+        self.r = self.r_lo = self.r_hi = None
+
+    def _h2(self, now_s: float) -> int:
+        return int((now_s + 1e-6) // self.period_s)
+
+    def update(self, now_s: float, n_occupied: int) -> None:
+        """At the first step of a t1 slot, r = r_hat(h1) - r_o(h1) for the n_o taxis now busy."""
+        f = self.forecast
+        h1 = int((now_s + 1e-6) // f.slot_s) % f.r_hat.shape[0]
+        if self._h1 != h1:
+            self._h1 = h1
+            self.r = slot_demand(f.r_hat[h1], f.pd[h1], n_occupied)
+            self.r_lo = slot_demand(f.r_lo[h1], f.pd[h1], n_occupied)
+            self.r_hi = slot_demand(f.r_hi[h1], f.pd[h1], n_occupied)
+
+    def steps(self, now_s: float, n_occupied: int, T: int) -> np.ndarray:
+        """(T, n) r^k for the step at ``now_s``."""
+        self.update(now_s, n_occupied)
+        f = self.forecast
+        return demand_steps(self.r, f.r_hat, self._h2(now_s), f.slot_s, self.period_s, T)
+
+    def interval_steps(self, now_s: float, T: int) -> tuple[np.ndarray, np.ndarray]:
+        """(T, n) lower and upper r^k of the robust problem (after :meth:`steps`)."""
+        f, h2 = self.forecast, self._h2(now_s)
+        return (
+            demand_steps(self.r_lo, f.r_lo, h2, f.slot_s, self.period_s, T),
+            demand_steps(self.r_hi, f.r_hi, h2, f.slot_s, self.period_s, T),
+        )

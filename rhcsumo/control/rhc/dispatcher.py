@@ -10,7 +10,9 @@ On every dispatch tick of the loop's clock (t2, ``dispatch.period_s``), ``plan``
    (:mod:`~rhcsumo.control.rhc.bookkeeping`), alpha^k = ``alpha_m`` and beta^k =
    ``beta_per_km`` / 1000 per metre; ``rhc-oracle`` uses the day's true mobility matrices,
    ``rhc-robust`` the bootstrap interval;
-3. solve the LP (:class:`~rhcsumo.control.rhc.lp.Optimizer`);
+3. solve the LP (:class:`~rhcsumo.control.rhc.lp.Optimizer`); a taxi's station in its own
+   region is where it is, so staying costs no distance (the paper: idle distance is nonzero
+   only when a taxi is sent to another region);
 4. assign: X^1 rounded; a vacant taxi whose region changes is sent to its station in the new
    region (one order per taxi per step); the others stay. A failed, infeasible or slower-than-t2
    solve sends nothing (the taxis keep their previous orders) and is counted;
@@ -40,13 +42,12 @@ from rhcsumo.control.dispatcher import (
 )
 from rhcsumo.control.matching import nearest_vacant
 from rhcsumo.control.rhc.bookkeeping import (
-    demand_steps,
+    ForecastDemand,
     draw_stations,
     expected_positions,
     mobility_steps,
-    slot_demand,
 )
-from rhcsumo.control.rhc.instance import make_instance
+from rhcsumo.control.rhc.instance import make_instance, mismatch, plan_distances
 from rhcsumo.control.rhc.lp import Optimizer
 from rhcsumo.errors import InfeasibleError, InstanceError, SolveError, SolverLimitError
 from rhcsumo.sim.states import TaxiState
@@ -103,8 +104,8 @@ class RhcDispatcher(BaseDispatcher):
                 shortest,
             )
         self.optimizer = Optimizer(cfg.solver)
-        self._h1: int | None = None
-        self._r = self._r_lo = self._r_hi = None
+        self.demand = ForecastDemand(forecast, period_s)
+        self.planned_supply: np.ndarray | None = None  # per region, of the last plan
         self.rows: list[dict[str, Any]] = []
         self.timings: list[dict[str, float]] = []
         outcomes = ("solved", "failed", "failed_infeasible", "failed_numerical", "slow", "skipped")
@@ -126,33 +127,32 @@ class RhcDispatcher(BaseDispatcher):
         # drop-off of a trip it is on in the traces (a taxi that left service is not counted)
         n_o = fleet.busy()
         h2 = int((now_s + _EPS) // self.period_s)
-        h1 = int((now_s + _EPS) // f.slot_s) % f.r_hat.shape[0]
-        if self._h1 != h1:  # the paper's "update r" at the beginning of a t1 slot
-            self._h1 = h1
-            self._r = slot_demand(f.r_hat[h1], f.pd[h1], n_o)
-            self._r_lo = slot_demand(f.r_lo[h1], f.pd[h1], n_o)
-            self._r_hi = slot_demand(f.r_hi[h1], f.pd[h1], n_o)
         row: dict[str, Any] = {"time_s": now_s, "N": int(vacant.size), "n_occupied": n_o}
         P0 = (fleet.xy if self.realtime else self.believed_xy)[vacant]
         region_now = self.context.partition.region_of(P0) if vacant.size else np.zeros(0, int)
         n = f.r_hat.shape[1]
-        row["vacant_by_region"] = np.bincount(region_now[region_now >= 0], minlength=n).tolist()
+        vacant_by_region = np.bincount(region_now[region_now >= 0], minlength=n)
+        row["vacant_by_region"] = vacant_by_region.tolist()
+        # until the plan is solved, the plan's supply is the vacant taxis as they are
+        self.planned_supply = vacant_by_region.astype(float)
         T = cfg.horizon_steps
-        r_steps = demand_steps(self._r, f.r_hat, h2, f.slot_s, self.period_s, T)
+        r_steps = self.demand.steps(now_s, n_o, T)
         row["predicted_requests"] = r_steps[0].round(3).tolist()
         if vacant.size == 0 or np.any(r_steps.sum(axis=1) <= 0):
             self.counts["skipped"] += 1
             self.rows.append({**row, "status": "skipped: no vacant taxi or no predicted demand"})
             return []
         C_steps = mobility_steps(self.C, h2, T)
-        W = self.station_xy[vacant]
+        W = self.station_xy[vacant].copy()
+        # A taxi that stays in its region drives nowhere: its station there is where it is, so
+        # the LP charges no distance for staying (the paper: idle distance is nonzero only when
+        # a vacant taxi is sent to another region).
+        inside = np.flatnonzero(region_now >= 0)
+        W[inside, region_now[inside]] = P0[inside]
         robust: dict[str, np.ndarray] = {}
         if self.robust:
-            robust = {
-                "R1": demand_steps(self._r_lo, f.r_lo, h2, f.slot_s, self.period_s, T),
-                "R2": demand_steps(self._r_hi, f.r_hi, h2, f.slot_s, self.period_s, T),
-                "Rtilde": r_steps.sum(axis=1),
-            }
+            R1, R2 = self.demand.interval_steps(now_s, T)
+            robust = {"R1": R1, "R2": R2, "Rtilde": r_steps.sum(axis=1)}
         started = time.perf_counter()
         budget = cfg.time_budget_s or self.period_s
         try:
@@ -181,12 +181,20 @@ class RhcDispatcher(BaseDispatcher):
             objective=solution.objective,
             J_E=solution.J_E,
             J_D_km=solution.J_D / 1000.0,
+            objective_rounded=solution.objective_rounded,
+            J_E_rounded=solution.J_E_rounded,
+            J_D_km_rounded=solution.J_D_rounded / 1000.0,
+            rounding_loss=solution.objective_rounded - solution.objective,
+            alpha_violation_m=solution.alpha_violation,
             iterations=solution.telemetry.iterations,
         )
         if wall > budget:
             return self._fallback(row, "slow", now_s, f"took {wall:.2f} s > {budget:g} s")
         self.counts["solved"] += 1
         target = np.argmax(solution.X1_rounded, axis=1)
+        planned = np.bincount(target, minlength=n).astype(float)
+        self.planned_supply = planned
+        row.update(_step_one(instance, solution))
         if not self.realtime:  # the plan's expected end positions replace GPS for the next step
             C1 = self.C[h2 % self.C.shape[0]]
             self.believed_xy[vacant] = expected_positions(solution.X1_rounded, C1, W)
@@ -271,4 +279,38 @@ class RhcDispatcher(BaseDispatcher):
             else float("nan"),
             "rhc_moved_total": int(sum(r["moved"] for r in solved)),
             "rhc_sent_km": float(sum(r["sent_km"] for r in solved)),
+            # the LP's optimum (relaxed) against the plan that is sent (every step rounded)
+            "rhc_J_E_relaxed_mean": _mean(solved, "J_E"),
+            "rhc_J_E_rounded_mean": _mean(solved, "J_E_rounded"),
+            "rhc_J_D_km_relaxed_mean": _mean(solved, "J_D_km"),
+            "rhc_J_D_km_rounded_mean": _mean(solved, "J_D_km_rounded"),
+            "rhc_rounding_loss_mean": _mean(solved, "rounding_loss"),
+            "rhc_J_E1_relaxed_mean": _mean(solved, "J_E1"),
+            "rhc_J_E1_rounded_mean": _mean(solved, "J_E1_rounded"),
+            "rhc_rounding_loss_step1_mean": _mean(solved, "rounding_loss_step1"),
         }
+
+
+def _step_one(instance: Any, solution: Any) -> dict[str, float]:
+    """The first step's terms, relaxed and rounded: the plan that is sent is X^1 rounded, so
+    its rounding loss is ``J_E1_rounded + beta J_D1_rounded - (J_E1 + beta J_D1)``; the
+    whole plan's (``rounding_loss``) also rounds steps 2..T, which are never sent."""
+    X = solution.X
+    rounded = X.copy()
+    rounded[0] = solution.X1_rounded
+    beta = float(instance.beta[0])
+    e_relaxed, e_rounded = mismatch(instance, X)[0], mismatch(instance, rounded)[0]
+    d_relaxed = plan_distances(instance, X)[0].sum()
+    d_rounded = plan_distances(instance, rounded)[0].sum()
+    return {
+        "J_E1": float(e_relaxed),
+        "J_E1_rounded": float(e_rounded),
+        "J_D1_km": float(d_relaxed / 1000.0),
+        "J_D1_km_rounded": float(d_rounded / 1000.0),
+        "rounding_loss_step1": float(e_rounded + beta * d_rounded - e_relaxed - beta * d_relaxed),
+    }
+
+
+def _mean(rows: list[dict[str, Any]], key: str) -> float:
+    values = [r[key] for r in rows if key in r]
+    return float(np.mean(values)) if values else float("nan")

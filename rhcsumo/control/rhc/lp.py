@@ -52,6 +52,8 @@ class Solution:
     J_D: float
     X1_rounded: np.ndarray  # (N, n): the orders sent to the taxis
     objective_rounded: float  # objective of the plan with every step rounded
+    J_E_rounded: float  # its mismatch and distance terms
+    J_D_rounded: float
     alpha_violation: float  # epsilon: max(0, d - alpha) over that rounded plan
     telemetry: Telemetry = field(repr=False)
 
@@ -255,6 +257,8 @@ class DispatchLP:
             J_D=relaxed.J_D,
             X1_rounded=rounded_plan[0],
             objective_rounded=rounded.objective,
+            J_E_rounded=rounded.J_E,
+            J_D_rounded=rounded.J_D,
             alpha_violation=rounded.alpha_violation,
             telemetry=telemetry,
         )
@@ -409,6 +413,8 @@ def save_solution(path: str | Path, solution: Solution) -> None:
             status=np.str_(t.status),
             X1_rounded=solution.X1_rounded,
             objective_rounded=solution.objective_rounded,
+            J_E_rounded=solution.J_E_rounded,
+            J_D_rounded=solution.J_D_rounded,
             alpha_violation=solution.alpha_violation,
             solve_time_s=t.solve_time_s,
             compile_time_s=t.compile_time_s,
