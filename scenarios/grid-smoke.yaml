@@ -24,7 +24,7 @@ dispatch:
   period_s: 300             # t2: the slot over which supply-demand mismatch is measured
   matching_period_s: 30
 dispatchers:
-  - kind: none
+  - kind: nearest
   - kind: sumo-greedy
 output:
   folder: ../results

@@ -37,7 +37,7 @@ dispatch:
   matching_period_s: 30
 dispatchers:
   - kind: historical
-  - kind: none
+  - kind: nearest
   - kind: rhc
   - kind: rhc-robust
 output:

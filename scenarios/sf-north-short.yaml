@@ -34,7 +34,7 @@ dispatch:
   matching_period_s: 30
 dispatchers:
   - kind: historical        # what the traces show for the same window and fleet (no SUMO)
-  - kind: none
+  - kind: nearest
   - kind: sumo-greedy
     routing_algorithm: CH   # SUMO's greedy dispatch routes every idle taxi to every request
   - kind: rhc

@@ -33,7 +33,7 @@ dispatch:
   period_s: 600             # t2
   matching_period_s: 30
 dispatchers:
-  - kind: none
+  - kind: nearest
   - kind: rhc
 output:
   folder: ../results

@@ -36,7 +36,8 @@ dispatch:
   matching_period_s: 30
 dispatchers:
   - kind: historical        # what the traces show for the same window and fleet (no SUMO)
-  - kind: none
+  - kind: nearest           # central nearest-taxi matching; vacant taxis park
+  - kind: cruise            # vacant taxis cruise at random and take hails within 200 m
   - kind: sumo-greedy
     routing_algorithm: CH   # SUMO's greedy dispatch routes every idle taxi to every request
   # the paper's RHC (Algorithm 1) every t2; its knobs: horizon_steps (T, 2), alpha_m (3000),

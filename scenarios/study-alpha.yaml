@@ -4,7 +4,7 @@
 base: sf-north-study.yaml
 set:
   dispatchers:
-    - {kind: none}
+    - {kind: nearest}
     - {kind: rhc, name: rhc-alpha-500, alpha_m: 500}
     - {kind: rhc, name: rhc-alpha-1000, alpha_m: 1000}
     - {kind: rhc, name: rhc-alpha-2000, alpha_m: 2000}

@@ -7,7 +7,7 @@ base: sf-north-study.yaml
 set:
   dispatchers:
     - {kind: historical}     # what the traces show: the paper's "without dispatch"
-    - {kind: none}           # no rebalancing in SUMO (taxis wait where they dropped off)
+    - {kind: nearest}        # no rebalancing in SUMO (taxis wait where they dropped off)
     - {kind: rhc, name: rhc-beta-0, beta_per_km: 0.0}
     - {kind: rhc, name: rhc-beta-2, beta_per_km: 0.02}
     - {kind: rhc, name: rhc-beta-10, beta_per_km: 0.1}

@@ -5,7 +5,7 @@ base: sf-north-study.yaml
 set:
   simulation.end_s: 68400   # 19:00
   dispatchers:
-    - {kind: none}
+    - {kind: nearest}
     - {kind: rhc, name: rhc-T2, horizon_steps: 2}
     - {kind: rhc, name: rhc-T4, horizon_steps: 4}
     - {kind: rhc, name: rhc-T8, horizon_steps: 8}

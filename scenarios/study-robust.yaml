@@ -5,7 +5,7 @@ base: sf-north-event.yaml
 set:
   dispatchers:
     - {kind: historical}     # what the traces show: the paper's "without dispatch"
-    - {kind: none}
+    - {kind: nearest}
     - {kind: rhc}
     - {kind: rhc-robust}
 axes:

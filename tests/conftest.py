@@ -82,7 +82,7 @@ network: {{path: {GRID_NET}}}
 regions: {{grid: [2, 2]}}
 fleet: {{size: 10}}
 demand: {{rate_per_region_per_hour: 60}}
-dispatchers: [{{kind: none}}]
+dispatchers: [{{kind: nearest}}]
 """
 
 # An RHC run on the grid: every taxi starts in region 3, every request arises in region 0.

@@ -47,7 +47,7 @@ VALID: dict[str, Any] = {
     "background": {"scale": 0, "vehicles_per_hour": 2000},
     "dispatch": {"period_s": 300, "matching_period_s": 30},
     "dispatchers": [
-        {"kind": "none"},
+        {"kind": "nearest"},
         {"kind": "sumo-greedy", "routing_algorithm": "CH"},
         {"kind": "rhc", "name": "r", "horizon_steps": 2, "alpha_m": 3000, "beta_per_km": 0.005},
     ],

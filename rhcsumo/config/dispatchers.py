@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import logging
 import sys
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -12,14 +13,49 @@ from pydantic import ConfigDict, Field, ValidationInfo, field_validator
 
 from rhcsumo.config.base import _Strict
 
+log = logging.getLogger(__name__)
+
 _NAME = r"^[A-Za-z0-9_.-]+$"
 
+# Kinds that were renamed: the old name is still accepted, with a warning, as the new one.
+RENAMED_KINDS = {"none": "nearest"}
 
-class NoneDispatcherConfig(_Strict):
-    """No rebalancing: idle taxis wait where they dropped off; nearest vacant taxi per request."""
 
-    kind: Literal["none"]
+class NearestDispatcherConfig(_Strict):
+    """``nearest``: central matching without rebalancing. Every matching period each open
+    request, oldest first, gets the nearest vacant taxi (straight line); vacant taxis park where
+    they dropped off. ``none`` is its old name: accepted, with a warning, as ``nearest``."""
+
+    kind: Literal["nearest", "none"]
     name: str | None = Field(None, pattern=_NAME)
+
+    @field_validator("kind")
+    @classmethod
+    def _renamed(cls, value: str) -> str:
+        if value in RENAMED_KINDS:
+            new = RENAMED_KINDS[value]
+            log.warning(
+                "dispatcher kind %r was renamed %r (nearest vacant taxi, no rebalancing); it "
+                "runs as kind %s, named %s unless it has a name: write kind: %s",
+                value,
+                new,
+                new,
+                new,
+                new,
+            )
+            return new
+        return value
+
+
+class CruiseDispatcherConfig(_Strict):
+    """``cruise``: street hails, no central dispatch. Vacant taxis cruise the streets (SUMO's
+    ``randomCircling`` idle algorithm) and nothing is repositioned; every matching period each
+    open request, oldest first, gets the nearest vacant taxi within ``hail_radius_m`` (straight
+    line), else it keeps waiting."""
+
+    kind: Literal["cruise"]
+    name: str | None = Field(None, pattern=_NAME)
+    hail_radius_m: float = Field(200.0, gt=0)
 
 
 class SumoGreedyDispatcherConfig(_Strict):
@@ -136,7 +172,8 @@ class CustomDispatcherConfig(_Strict):
 
 
 AnyDispatcherConfig = (
-    NoneDispatcherConfig
+    NearestDispatcherConfig
+    | CruiseDispatcherConfig
     | SumoGreedyDispatcherConfig
     | RhcDispatcherConfig
     | HistoricalDispatcherConfig

@@ -22,7 +22,7 @@ from pydantic import (
     ValidationError,
 )
 
-from rhcsumo.config.dispatchers import DispatcherConfig
+from rhcsumo.config.dispatchers import RENAMED_KINDS, DispatcherConfig
 from rhcsumo.config.scenario import HistoryScenario, Scenario
 from rhcsumo.config.sections import DemandConfig
 from rhcsumo.errors import ConfigError
@@ -108,7 +108,8 @@ def _describe(error: dict[str, Any], model: type[BaseModel] | None = None) -> st
         what, kinds = (
             ("demand", _DEMAND_KINDS) if where == "demand" else ("dispatcher", _DISPATCHER_KINDS)
         )
-        return f"{where}: unknown {what} kind {tag!r}; choose one of: {', '.join(kinds)}"
+        current = ", ".join(k for k in kinds if k not in RENAMED_KINDS)
+        return f"{where}: unknown {what} kind {tag!r}; choose one of: {current}"
     if kind == "missing":
         return f"{where}: required key is missing"
     message = str(error["msg"])
@@ -159,9 +160,13 @@ def apply_override(data: dict[str, Any], text: str) -> dict[str, Any]:
 
 
 def _item_label(item: Any) -> str | None:
-    """A dispatcher entry's label in a raw mapping: its name, else its kind."""
+    """A dispatcher entry's label in a raw mapping: its name, else its kind (a renamed kind by
+    its new name, as validation will give it)."""
     if isinstance(item, dict):
-        label = item.get("name") or item.get("kind")
+        kind = item.get("kind")
+        if isinstance(kind, str):
+            kind = RENAMED_KINDS.get(kind, kind)
+        label = item.get("name") or kind
         return str(label) if label is not None else None
     return None
 
@@ -180,6 +185,12 @@ def _list_item(node: list[Any], part: str | int, where: str, parent: Any, source
         if len(found) == 1:
             return found[0]
         known = ", ".join(str(label) for label in labels)
+        renamed = RENAMED_KINDS.get(str(part))
+        if renamed is not None and renamed in labels:
+            raise ConfigError(
+                f"{source}: {where}: no dispatcher named {part!r}: kind {part} was renamed "
+                f"{renamed}, name it dispatchers.{renamed} (have: {known})"
+            )
         if isinstance(part, int):
             raise ConfigError(
                 f"{source}: {where} names a dispatcher by its position, which changes when the "

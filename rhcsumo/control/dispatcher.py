@@ -9,16 +9,21 @@ position, edge and odometer as numpy arrays in the fixed order of ``fleet.ids``)
   :class:`Reposition` orders for vacant taxis: drive to an edge and park there, staying vacant;
 - ``match(now_s, fleet, open_requests, repositioned)`` on every matching tick
   (``dispatch.matching_period_s``) returns :class:`Assignment` orders: which vacant taxi serves
-  which open request. ``repositioned`` names the taxis that ``plan`` sent in this same tick.
+  which open request. ``repositioned`` names the taxis that are not to be matched: those that
+  ``plan`` sent in this same tick and, unless ``dispatch.intercept_repositioning``, those still
+  driving to the station of an earlier order (the loop refuses an assignment of one of these).
 
 ``open_requests`` are the unassigned requests (:class:`OpenRequest`) that have not waited longer
-than ``demand.max_wait_s``, oldest first. On a tick that is both, ``plan`` is called first.
+than ``demand.max_wait_s``, oldest first (a request not picked up by then is abandoned, assigned
+or not, and an assigned taxi is released). On a tick that is both, ``plan`` is called first.
 
 The loop applies the assignments, then the repositions, and counts the orders the simulator
 refuses (a taxi that is no longer vacant, a reservation already taken). Optionally a dispatcher
 contributes ``sumo_options()`` (SUMO command-line options, e.g. SUMO's own dispatch algorithm),
 ``tables()`` (name -> DataFrame, each written as ``NAME.parquet`` in the run folder) and
-``summary()`` (entries added to ``summary.json``).
+``summary()`` (entries added to ``summary.json``). Its ``idle_algorithm`` attribute is what
+SUMO does with a vacant taxi that has no order: ``"stop"`` (park where it is; the default) or
+``"randomCircling"`` (keep driving at random, as ``cruise`` does).
 
 A dispatcher is built once per run from a :class:`DispatchContext`. The easiest way to write
 one is to subclass :class:`BaseDispatcher` and override ``plan`` and/or ``match``; any class
@@ -136,8 +141,10 @@ class Dispatcher(Protocol):
 
 class BaseDispatcher:
     """A dispatcher that repositions nothing and gives each open request, oldest first, the
-    nearest vacant taxi by straight-line distance (``none``). Subclass it and override what you
-    need; ``self.context`` holds the :class:`DispatchContext`."""
+    nearest vacant taxi by straight-line distance (``nearest``). Subclass it and override what
+    you need; ``self.context`` holds the :class:`DispatchContext`."""
+
+    idle_algorithm = "stop"
 
     def __init__(self, context: DispatchContext) -> None:
         self.context = context

@@ -19,10 +19,12 @@ from rhcsumo.config.dispatchers import (
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.control.dispatcher import DispatchContext, Dispatcher
 from rhcsumo.errors import ConfigError
+from rhcsumo.sim.files import IDLE_ALGORITHMS
 
 _RHC = "rhcsumo.control.rhc.dispatcher:RhcDispatcher"
 BUILTIN: dict[str, str] = {
-    "none": "rhcsumo.control.baselines:NearestVacantDispatcher",
+    "nearest": "rhcsumo.control.baselines:NearestVacantDispatcher",
+    "cruise": "rhcsumo.control.baselines:CruiseDispatcher",
     "sumo-greedy": "rhcsumo.control.baselines:SumoGreedyDispatcher",
     "rhc": _RHC,
     "rhc-no-realtime": _RHC,
@@ -65,19 +67,29 @@ def make_dispatcher(cfg: AnyDispatcherConfig, scenario: Scenario, inputs: Any) -
     label = dispatcher_label(cfg)
     context = dispatch_context(cfg, scenario, inputs)
     try:
-        if isinstance(cfg, CustomDispatcherConfig):
-            cls = import_class(cfg.class_path)
-            try:
-                return cls(context, **cfg.options)
-            except TypeError as exc:
-                raise ValueError(
-                    f"{cfg.class_path} could not be built with options {sorted(cfg.options)}: {exc}"
-                ) from None
-        if cfg.kind not in BUILTIN:
+        dispatcher = _build(cfg, context)
+        idle = getattr(dispatcher, "idle_algorithm", "stop")  # what SUMO does with its vacant taxis
+        if idle not in IDLE_ALGORITHMS:
             raise ValueError(
-                f"kind {cfg.kind!r} runs without the simulation; choose one of: "
-                f"{', '.join(BUILTIN)}, custom"
+                f"idle_algorithm must be one of {', '.join(IDLE_ALGORITHMS)} (got {idle!r})"
             )
-        return _builtin(cfg.kind).from_config(cfg, context)
+        return dispatcher
     except ValueError as exc:
         raise ConfigError(f"dispatcher {label}: {exc}") from None
+
+
+def _build(cfg: AnyDispatcherConfig, context: DispatchContext) -> Dispatcher:
+    if isinstance(cfg, CustomDispatcherConfig):
+        cls = import_class(cfg.class_path)
+        try:
+            return cls(context, **cfg.options)
+        except TypeError as exc:
+            raise ValueError(
+                f"{cfg.class_path} could not be built with options {sorted(cfg.options)}: {exc}"
+            ) from None
+    if cfg.kind not in BUILTIN:
+        raise ValueError(
+            f"kind {cfg.kind!r} runs without the simulation; choose one of: "
+            f"{', '.join(BUILTIN)}, custom"
+        )
+    return _builtin(cfg.kind).from_config(cfg, context)

@@ -180,6 +180,7 @@ def _simulate(
         fleet.person_capacity,
         fleet.pickup_duration_s,
         fleet.dropoff_duration_s,
+        getattr(dispatcher, "idle_algorithm", "stop"),
     )
     background = _background_routes(scenario, network_file, run_dir)
     summary["background_vehicles_planned"] = background.vehicles if background else 0
@@ -208,6 +209,9 @@ def _simulate(
             sim,
             run.recorder,
             run.schedule,
+            forecast=inputs.forecast,
+            intercept_repositioning=scenario.dispatch.intercept_repositioning,
+            edge_xy=dict(zip(inputs.network.edge_ids, inputs.network.edge_mid_xy, strict=True)),
         )
         controller.run(progress)
 
@@ -290,7 +294,7 @@ def _historical_run(scenario: Scenario, network_file: Path, run_dir: Path) -> di
     from rhcsumo.demand.learning import build_partition
     from rhcsumo.demand.traces import load_traces
     from rhcsumo.experiment.historical import historical_window
-    from rhcsumo.experiment.inputs import with_network_box
+    from rhcsumo.experiment.inputs import load_checked_model, measuring_forecast, with_network_box
     from rhcsumo.network.geo import GeoNetwork
 
     cfg, demand, sim = scenario.history, scenario.demand, scenario.simulation
@@ -298,7 +302,13 @@ def _historical_run(scenario: Scenario, network_file: Path, run_dir: Path) -> di
     traces = load_traces(cfg.traces, taxis=cfg.taxis, area=tuple(cfg.area), cache_dir=cfg.cache_dir)
     records = traces.records
     events = history.events(records)
-    lonlat = build_partition(with_network_box(scenario, geo), events[events["kind"] == "pickup"])
+    regions_scenario = with_network_box(scenario, geo)
+    lonlat = build_partition(regions_scenario, events[events["kind"] == "pickup"])
+    forecast = measuring_forecast(
+        lambda: load_checked_model(regions_scenario, lonlat),
+        demand.date,
+        scenario.dispatch.period_s,
+    )
     window = historical_window(
         records,
         history.trips(records, cfg.gap_s),
@@ -310,6 +320,8 @@ def _historical_run(scenario: Scenario, network_file: Path, run_dir: Path) -> di
         scenario.dispatch.period_s,
         cfg.gap_s,
         demand.max_snap_m,
+        matching_period_s=scenario.dispatch.matching_period_s,
+        forecast=forecast,
     )
     write_parquet(run_dir / "slots.parquet", window.slots)
     write_parquet(run_dir / "idle_by_hour.parquet", window.idle_by_hour)

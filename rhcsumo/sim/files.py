@@ -14,6 +14,9 @@ from rhcsumo.errors import SimulationError
 from rhcsumo.sim.sumo_home import sumo_binary
 
 TAXI_TYPE = "rhcsumo_taxi"
+# SUMO's idle algorithms (device.taxi.idle-algorithm) that need nothing else in the network:
+# park where the taxi is, or keep driving at random (``taxistand`` would need a rerouter).
+IDLE_ALGORITHMS = ("stop", "randomCircling")
 
 
 def write_fleet_routes(
@@ -24,19 +27,25 @@ def write_fleet_routes(
     person_capacity: int,
     pickup_duration_s: float,
     dropoff_duration_s: float,
+    idle_algorithm: str = "stop",
 ) -> None:
     """Write the taxi vType and one vehicle per taxi, departing at ``depart_s`` (one time for all,
     or one per taxi) on its start edge, in order of departure as SUMO requires.
 
     Each taxi's route is its start edge only; with idle algorithm ``stop`` it parks there until it
-    gets an order.
+    gets an order, with ``randomCircling`` it drives on at random while vacant (one of
+    ``IDLE_ALGORITHMS``; ValueError otherwise).
     """
+    if idle_algorithm not in IDLE_ALGORITHMS:
+        raise ValueError(
+            f"idle algorithm must be one of {', '.join(IDLE_ALGORITHMS)} (got {idle_algorithm!r})"
+        )
     departs = [depart_s] * len(taxi_ids) if isinstance(depart_s, float | int) else list(depart_s)
     lines = [
         "<routes>",
         f'  <vType id="{TAXI_TYPE}" vClass="taxi" personCapacity="{person_capacity}">',
         '    <param key="has.taxi.device" value="true"/>',
-        '    <param key="device.taxi.idle-algorithm" value="stop"/>',
+        f'    <param key="device.taxi.idle-algorithm" value="{idle_algorithm}"/>',
         f'    <param key="device.taxi.pickUpDuration" value="{pickup_duration_s:g}"/>',
         f'    <param key="device.taxi.dropOffDuration" value="{dropoff_duration_s:g}"/>',
         "  </vType>",

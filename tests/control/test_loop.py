@@ -210,7 +210,7 @@ def test_an_assigned_request_waiting_too_long_is_abandoned_and_its_taxi_released
     # a at x=0 is given a request at x=900 at 30 s: 90 s away, but the passenger gives up after
     # 60 s (at the 90 s tick); a is vacant again where it is and serves the next request
     d = Scripted(_context(["a"], ["e0"]), matches={30.0: [("a", "r0")], 120.0: [("a", "r1")]})
-    sim, rec, tables = _run(
+    _, rec, tables = _run(
         d, ["a"], ["e0"], _requests([(5.0, 9, 4), (100.0, 5, 6)]), max_wait_s=60.0
     )
     first, second = tables["requests"].iloc[0], tables["requests"].iloc[1]
@@ -293,6 +293,7 @@ def test_a_taxi_that_stays_in_its_region_is_not_charged_a_distance():
     taxis, starts = ["a", "b"], ["e0", "e3"]
     d = RhcDispatcher(_context(taxis, starts, forecast), RhcDispatcherConfig(kind="rhc"))
     _, _, tables = _run(d, taxis, starts, _requests([]), end_s=300.0, forecast=forecast)
+    assert tables["repositions"].empty
     step = d.tables()["rhc_steps"].iloc[0]
     assert step["moved"] == 0
     assert step["J_D_km"] == pytest.approx(0.0, abs=1e-6)

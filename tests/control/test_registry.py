@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from rhcsumo.config.dispatchers import AnyDispatcherConfig
+from rhcsumo.config.dispatchers import RENAMED_KINDS, AnyDispatcherConfig
 from rhcsumo.control.registry import BUILTIN, WITHOUT_SIMULATION, _builtin
 from rhcsumo.errors import ConfigError
 from rhcsumo.experiment.inputs import prepare_inputs
@@ -21,7 +21,8 @@ def test_every_kind_of_the_scenario_has_a_dispatcher_class():
     kinds = set()
     for cls in typing.get_args(AnyDispatcherConfig):
         kinds |= set(typing.get_args(cls.model_fields["kind"].annotation))
-    assert kinds == {*BUILTIN, *WITHOUT_SIMULATION, "custom"}
+    assert kinds == {*BUILTIN, *WITHOUT_SIMULATION, "custom", *RENAMED_KINDS}
+    assert set(RENAMED_KINDS.values()) <= set(BUILTIN) and not set(RENAMED_KINDS) & set(BUILTIN)
     for kind in BUILTIN:
         cls = _builtin(kind)
         assert callable(cls.from_config) and callable(cls.plan) and callable(cls.match)
@@ -37,13 +38,16 @@ class Quiet(BaseDispatcher):
 
 class NotOne:
     pass
+
+class Parked(BaseDispatcher):
+    idle_algorithm = "taxistand"
 """
 
 
 def _custom(tmp_path: Path, spec: str, options: str = "{}") -> Path:
     (tmp_path / "mine.py").write_text(CUSTOM, encoding="utf-8")
     text = MINIMAL.replace(
-        "dispatchers: [{kind: none}]",
+        "dispatchers: [{kind: nearest}]",
         f"dispatchers: [{{kind: custom, name: q, class: '{spec}', options: {options}}}]",
     )
     return write_scenario(tmp_path, text)
@@ -80,3 +84,33 @@ def test_a_bad_custom_class_is_one_line_naming_it(tmp_path: Path, spec: str, exp
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "dispatchers[0].class" in lines[0] and expected in lines[0]
+
+
+def test_cruise_is_built_from_its_config_and_its_taxis_circle(tmp_path: Path):
+    from rhcsumo.config.loading import load_scenario
+    from rhcsumo.control.baselines import CruiseDispatcher
+    from rhcsumo.control.registry import make_dispatcher
+
+    text = MINIMAL.replace(
+        "dispatchers: [{kind: nearest}]",
+        "dispatchers: [{kind: nearest}, {kind: cruise, hail_radius_m: 150}]",
+    )
+    path = write_scenario(tmp_path, text)
+    scenario = load_scenario(path)
+    inputs = prepare_inputs(scenario, GRID_NET)
+    nearest, cruise = (make_dispatcher(cfg, scenario, inputs) for cfg in scenario.dispatchers)
+    assert isinstance(cruise, CruiseDispatcher) and cruise.label == "cruise"
+    assert cruise.hail_radius_m == 150.0 and cruise.idle_algorithm == "randomCircling"
+    assert nearest.idle_algorithm == "stop"
+    changed = load_scenario(path, ["dispatchers.cruise.hail_radius_m=90"])
+    assert changed.dispatchers[1].hail_radius_m == 90.0
+
+
+def test_a_dispatcher_with_an_idle_algorithm_sumo_cannot_run_here_is_refused(tmp_path: Path):
+    from rhcsumo.config.loading import load_scenario
+    from rhcsumo.control.registry import make_dispatcher
+
+    scenario = load_scenario(_custom(tmp_path, "mine.py:Parked"))
+    expected = r"dispatcher q: idle_algorithm must be one of stop, randomCircling \(got 'taxistand'"
+    with pytest.raises(ConfigError, match=expected):
+        make_dispatcher(scenario.dispatchers[0], scenario, prepare_inputs(scenario, GRID_NET))

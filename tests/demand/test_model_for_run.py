@@ -45,7 +45,7 @@ history:
   bootstrap: 20
   cross_validate: false
   model: {model}
-dispatchers: [{{kind: none}}]
+dispatchers: [{{kind: nearest}}]
 output: {{folder: {out}}}
 """
 

@@ -24,7 +24,7 @@ def test_leave_day_out_scenarios_run_on_the_committed_model_without_traces(name:
 
     scenario = load_scenario(
         SCENARIOS / f"{name}.yaml",
-        [f"history.traces={NOWHERE}", "dispatchers=[{kind: none}, {kind: rhc}]"],
+        [f"history.traces={NOWHERE}", "dispatchers=[{kind: nearest}, {kind: rhc}]"],
     )
     assert scenario.history.model == "leave-day-out"
     assert scenario.history.fallback_model == MODEL

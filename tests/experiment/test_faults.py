@@ -104,10 +104,10 @@ def test_teleports_are_counted_by_reason(tmp_path: Path):
         'simulation: {end_s: 600, seed: 3, sumo_options: ["--time-to-teleport", "2"]}',
     ).replace("size: 12, placement: per-region, per_region: [0, 0, 0, 12]", "size: 40")
     jam = jam.replace("[30, 0, 0, 0], destination: same-region", "200")
-    jam = jam.replace("[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]", "[{kind: none}]")
+    jam = jam.replace("[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]", "[{kind: nearest}]")
     done, folder = _run(tmp_path, jam)
     assert done.returncode == 0, done.stderr
-    s = json.loads((folder / "none" / "summary.json").read_text())
+    s = json.loads((folder / "nearest" / "summary.json").read_text())
     reasons = ["teleports_jam", "teleports_yield", "teleports_wrong_lane", "teleports_other"]
     assert s["teleports"] > 0 and sum(s[k] for k in reasons) == s["teleports"]
     assert s["teleports_jam"] > 0
@@ -115,7 +115,7 @@ def test_teleports_are_counted_by_reason(tmp_path: Path):
 
 
 def test_a_failed_run_does_not_stop_the_other_runs_of_a_sweep(tmp_path: Path):
-    base = GRID_RHC.replace("[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]", "[{kind: none}]")
+    base = GRID_RHC.replace("[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]", "[{kind: nearest}]")
     write_scenario(tmp_path, base + f"output: {{folder: {tmp_path / 'out'}}}\n", "base.yaml")
     sweep = write_scenario(
         tmp_path,
@@ -160,14 +160,14 @@ DETERMINISTIC = ("steps", "slots", "requests", "taxis", "rhc_steps")
 def test_the_same_scenario_and_seed_give_identical_tables_and_summaries(tmp_path: Path):
     two = GRID_RHC.replace(
         "dispatchers: [{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
-        "dispatchers: [{kind: none}, {kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
+        "dispatchers: [{kind: nearest}, {kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
     )
     scenario = write_scenario(tmp_path, two + f"output: {{folder: {tmp_path / 'out'}}}\n")
     for _ in range(2):
         done = run_cli("run", str(scenario), "--no-progress", "-j", "2")
         assert done.returncode == 0, done.stderr
     first, second = sorted((tmp_path / "out" / "grid-rhc").iterdir())
-    for label in ("none", "rhc"):
+    for label in ("nearest", "rhc"):
         a, b = first / label, second / label
         for name in DETERMINISTIC:
             if (a / f"{name}.parquet").is_file():

@@ -42,8 +42,8 @@ def test_one_dispatchers_missing_input_does_not_fail_anothers(tmp_path: Path):
         prepare_inputs(scenario, SF_NET)  # all at once: the oracle's input fails everyone's
     with pytest.raises(TracesMissingError, match="rhc-oracle needs the traces"):
         prepare_inputs(for_dispatcher(scenario, "rhc-oracle"), SF_NET)
-    one = for_dispatcher(scenario, "none")
-    assert [d.kind for d in one.dispatchers] == ["none"]
+    one = for_dispatcher(scenario, "nearest")
+    assert [d.kind for d in one.dispatchers] == ["nearest"]
     inputs = prepare_inputs(one, SF_NET)
     assert inputs.demand_source == "model" and len(inputs.requests) > 500
 

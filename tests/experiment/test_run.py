@@ -70,7 +70,7 @@ def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_smoke_scenario_writes_every_metric_for_both_dispatchers(smoke_run: Path) -> None:
-    for label in ("none", "sumo-greedy"):
+    for label in ("nearest", "sumo-greedy"):
         run = smoke_run / label
         for name in RUN_FILES:
             assert (run / name).is_file(), name
@@ -90,16 +90,16 @@ def test_smoke_scenario_writes_every_metric_for_both_dispatchers(smoke_run: Path
 
 def test_both_dispatchers_see_identical_demand(smoke_run: Path) -> None:
     cols = ["request_id", "time_s", "origin_edge", "destination_edge"]
-    a = pd.read_parquet(smoke_run / "none" / "requests.parquet")[cols]
+    a = pd.read_parquet(smoke_run / "nearest" / "requests.parquet")[cols]
     b = pd.read_parquet(smoke_run / "sumo-greedy" / "requests.parquet")[cols]
     pd.testing.assert_frame_equal(a, b)
-    start_a = pd.read_parquet(smoke_run / "none" / "taxis.parquet")["start_edge"]
+    start_a = pd.read_parquet(smoke_run / "nearest" / "taxis.parquet")["start_edge"]
     start_b = pd.read_parquet(smoke_run / "sumo-greedy" / "taxis.parquet")["start_edge"]
     pd.testing.assert_series_equal(start_a, start_b)
 
 
 def test_run_invariants(smoke_run: Path) -> None:
-    for label in ("none", "sumo-greedy"):
+    for label in ("nearest", "sumo-greedy"):
         run = smoke_run / label
         summary = json.loads((run / "summary.json").read_text())
         requests = pd.read_parquet(run / "requests.parquet")
@@ -133,7 +133,7 @@ def test_same_scenario_and_seed_give_identical_outputs(tmp_path: Path) -> None:
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
     a, b = _folder_from(first.stdout), _folder_from(second.stdout)
     assert a != b  # a second invocation never overwrites the first
-    for label in ("none", "sumo-greedy"):
+    for label in ("nearest", "sumo-greedy"):
         for table in ("steps", "slots", "requests", "taxis"):
             pa, pb = a / label / f"{table}.parquet", b / label / f"{table}.parquet"
             pd.testing.assert_frame_equal(pd.read_parquet(pa), pd.read_parquet(pb))
@@ -153,12 +153,12 @@ def test_different_seed_gives_different_demand(tmp_path: Path) -> None:
         "--set",
         f"output.folder={tmp_path}",
         "--set",
-        "dispatchers=[{kind: none}]",
+        "dispatchers=[{kind: nearest}]",
     ]
     a = _folder_from(run_cli("run", str(SMOKE), *args).stdout)
     b = _folder_from(run_cli("run", str(SMOKE), *args, "--set", "simulation.seed=8").stdout)
-    ra = pd.read_parquet(a / "none" / "requests.parquet")
-    rb = pd.read_parquet(b / "none" / "requests.parquet")
+    ra = pd.read_parquet(a / "nearest" / "requests.parquet")
+    rb = pd.read_parquet(b / "nearest" / "requests.parquet")
     assert not ra["time_s"].equals(rb["time_s"])
 
 
@@ -178,10 +178,10 @@ def test_a_run_whose_sumo_fails_is_reported_not_raised(tmp_path: Path) -> None:
     done = run_minimal(tmp_path, "simulation.sumo_options=['--no-such-option']")
     assert done.returncode == 1
     folder = _folder_from(done.stdout)
-    summary = json.loads((folder / "none" / "summary.json").read_text())
+    summary = json.loads((folder / "nearest" / "summary.json").read_text())
     assert summary["status"] == "failed"
     assert "SUMO did not start" in summary["reason"]
-    assert (folder / "none" / "manifest.json").is_file()
+    assert (folder / "nearest" / "manifest.json").is_file()
     assert "failed" in done.stdout
 
 
@@ -195,7 +195,7 @@ def test_generated_network_runs(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     folder = _folder_from(done.stdout)
     assert (folder / "network.net.xml.gz").is_file()
-    summary = json.loads((folder / "none" / "summary.json").read_text())
+    summary = json.loads((folder / "nearest" / "summary.json").read_text())
     assert summary["status"] == "completed"
 
 
@@ -215,7 +215,7 @@ def test_a_scenario_without_requests_runs_and_reports_undefined_metrics_as_null(
 ) -> None:
     done = run_minimal(tmp_path, "demand.rate_per_region_per_hour=0", "simulation.end_s=120")
     assert done.returncode == 0, done.stderr
-    summary = json.loads((_folder_from(done.stdout) / "none" / "summary.json").read_text())
+    summary = json.loads((_folder_from(done.stdout) / "nearest" / "summary.json").read_text())
     assert summary["requests_total"] == 0
     assert summary["wait_mean_s"] is None and summary["mismatch_mean"] is None
     assert summary["idle_km"] >= 0

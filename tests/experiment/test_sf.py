@@ -179,14 +179,14 @@ def test_short_sf_run_serves_requests_with_background_traffic(tmp_path: Path):
     runs = sorted(tmp_path.glob("sf-north-short/*/*/summary.json"))
     folder = runs[0].parents[1]
     if DEFAULT_TRACES.is_dir():
-        assert [p.parent.name for p in runs] == ["historical", "none", "rhc", "sumo-greedy"]
+        assert [p.parent.name for p in runs] == ["historical", "nearest", "rhc", "sumo-greedy"]
         historical = json.loads(runs[0].read_text())
         assert historical["status"] == "completed" and historical["kind"] == "historical"
         assert historical["taxis"] > 100 and historical["idle_km"] > 0
         assert 0 < historical["mismatch_mean"] < 2
         simulated = runs[1:]
     else:  # the traces' own record cannot be computed: skipped, one warning line
-        assert [p.parent.name for p in runs] == ["none", "rhc", "sumo-greedy"]
+        assert [p.parent.name for p in runs] == ["nearest", "rhc", "sumo-greedy"]
         skipped = [line for line in done.stderr.splitlines() if "skipped" in line]
         assert len(skipped) == 1 and skipped[0].startswith("warning: historical skipped")
         assert "trace folder not found" in skipped[0]

@@ -20,9 +20,9 @@ from rhcsumo.experiment.sweep_spec import Run, expand
 from tests.conftest import MINIMAL
 
 BASE = yaml.safe_load(
-    MINIMAL.replace("dispatchers: [{kind: none}]", "dispatchers: [{kind: none}, {kind: rhc}]")
+    MINIMAL.replace("dispatchers: [{kind: nearest}]", "dispatchers: [{kind: nearest}, {kind: rhc}]")
 )
-LABELS = ("none", "rhc")
+LABELS = ("nearest", "rhc")
 
 
 class FakeExecutor:
@@ -100,9 +100,9 @@ def test_a_fresh_sweep_runs_every_dispatcher_and_marks_each_run_complete(tmp_pat
         assert (tmp_path / rid / "comparison.md").is_file()
     table = result.table
     assert table[["run_id", "dispatcher", "seed"]].values.tolist() == [
-        [ids[0], "none", 1],
+        [ids[0], "nearest", 1],
         [ids[0], "rhc", 1],
-        [ids[1], "none", 2],
+        [ids[1], "nearest", 2],
         [ids[1], "rhc", 2],
     ]
     assert table["folder"].tolist() == [f"{rid}/{label}" for rid in ids for label in LABELS]
@@ -128,23 +128,23 @@ def test_a_half_written_summary_is_redone_and_the_old_folder_kept(tmp_path: Path
     rid = runs([1, 2])[0].run_id
     run_folder = tmp_path / rid
     (run_folder / COMPLETE).unlink()  # the run did not finish: no marker
-    half = '{"dispatcher": "none", "status": "compl'
-    (run_folder / "none" / "summary.json").write_text(half, encoding="utf-8")
-    (run_folder / "none" / "steps.parquet").write_bytes(b"partial")
+    half = '{"dispatcher": "nearest", "status": "compl'
+    (run_folder / "nearest" / "summary.json").write_text(half, encoding="utf-8")
+    (run_folder / "nearest" / "steps.parquet").write_bytes(b"partial")
     set_old_mtimes(tmp_path)
     before = mtimes(tmp_path)
 
     result, executor = sweep(tmp_path, [1, 2], FakeExecutor(idle_km=2.0))
-    assert executor.calls == [[f"{rid}/none"]]
+    assert executor.calls == [[f"{rid}/nearest"]]
     assert (result.ran, result.reused) == (1, 3)
     # the old folder moved aside with everything in it
-    [old] = aside(run_folder, "none")
+    [old] = aside(run_folder, "nearest")
     assert (old / "summary.json").read_text(encoding="utf-8") == half
     assert (old / "steps.parquet").read_bytes() == b"partial"
     # the new run, the marker again, and the other dispatcher not touched
-    summary = json.loads((run_folder / "none" / "summary.json").read_text(encoding="utf-8"))
+    summary = json.loads((run_folder / "nearest" / "summary.json").read_text(encoding="utf-8"))
     assert summary["status"] == "completed" and summary["idle_km"] == 2.0
-    assert json.loads((run_folder / COMPLETE).read_text(encoding="utf-8"))["summaries"]["none"][
+    assert json.loads((run_folder / COMPLETE).read_text(encoding="utf-8"))["summaries"]["nearest"][
         "idle_km"
     ] == pytest.approx(2.0)
     after = mtimes(tmp_path)
@@ -152,7 +152,7 @@ def test_a_half_written_summary_is_redone_and_the_old_folder_kept(tmp_path: Path
     other = runs([1, 2])[1].run_id
     assert all(after[p] == before[p] for p in before if p.startswith(other))
     table = result.table.set_index(["run_id", "dispatcher"])
-    assert table.loc[(rid, "none"), "idle_km"] == 2.0
+    assert table.loc[(rid, "nearest"), "idle_km"] == 2.0
     assert table.loc[(rid, "rhc"), "idle_km"] == 1.0
 
 
@@ -176,7 +176,7 @@ def test_a_failed_run_is_redone_and_its_folder_kept(tmp_path: Path):
     assert (tmp_path / rid / "comparison.md").is_file()
     assert result.table["status"].tolist() == ["failed", "failed"]
     result, executor = sweep(tmp_path, [1])
-    assert executor.calls == [[f"{rid}/none", f"{rid}/rhc"]]
+    assert executor.calls == [[f"{rid}/nearest", f"{rid}/rhc"]]
     assert (result.ran, result.reused) == (2, 0)
     for label in LABELS:
         [old] = aside(tmp_path / rid, label)
@@ -193,7 +193,7 @@ def test_a_changed_axis_value_is_a_new_run_and_the_old_one_is_left_alone(tmp_pat
     result, executor = sweep(tmp_path, [1, 3])
     new_id = runs([1, 3])[1].run_id
     assert new_id not in old_ids and runs([1, 3])[0].run_id == old_ids[0]
-    assert executor.calls == [[f"{new_id}/none", f"{new_id}/rhc"]]
+    assert executor.calls == [[f"{new_id}/nearest", f"{new_id}/rhc"]]
     assert (result.ran, result.reused) == (2, 2)
     after = mtimes(tmp_path)
     assert all(after[p] == before[p] for p in before if not p.startswith("results."))
@@ -228,7 +228,7 @@ def test_two_failures_in_one_second_are_both_kept(tmp_path: Path, monkeypatch):
     rid = runs([1])[0].run_id
     for _ in range(3):  # fails, is moved aside and fails again, is moved aside again
         sweep(tmp_path, [1], FakeExecutor(status="failed"))
-    assert len(aside(tmp_path / rid, "none")) == 2
+    assert len(aside(tmp_path / rid, "nearest")) == 2
 
 
 def test_an_interrupted_sweep_keeps_what_finished_and_writes_the_table(tmp_path: Path):
@@ -238,7 +238,7 @@ def test_an_interrupted_sweep_keeps_what_finished_and_writes_the_table(tmp_path:
     assert (tmp_path / ids[0] / COMPLETE).is_file()
     assert not (tmp_path / ids[1] / COMPLETE).exists()
     written = pd.read_csv(tmp_path / "results.csv")
-    assert written["folder"].tolist() == [f"{ids[0]}/none", f"{ids[0]}/rhc", f"{ids[1]}/none"]
+    assert written["folder"].tolist() == [f"{ids[0]}/nearest", f"{ids[0]}/rhc", f"{ids[1]}/nearest"]
     result, executor = sweep(tmp_path, [1, 2])
     assert executor.calls == [[f"{ids[1]}/rhc"]]
     assert (result.ran, result.reused) == (1, 3)

@@ -1,8 +1,13 @@
-"""SUMO's command line."""
+"""SUMO's files: the command line and the fleet's route file."""
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from pathlib import Path
+
+import pytest
+
+from rhcsumo.sim.files import write_fleet_routes
 
 
 def test_gui_switch_starts_sumo_gui(tmp_path) -> None:
@@ -24,3 +29,19 @@ def test_gui_switch_starts_sumo_gui(tmp_path) -> None:
         ["--device.taxi.dispatch-algorithm", "greedy"],
     )
     assert greedy.count("--device.taxi.dispatch-algorithm") == 1
+
+
+def test_the_fleet_file_names_the_idle_algorithm(tmp_path) -> None:
+    def idle_param(path: Path) -> str:
+        params = {p.get("key"): p.get("value") for p in ET.parse(path).getroot().iter("param")}
+        return params["device.taxi.idle-algorithm"]
+
+    path = tmp_path / "fleet.rou.xml"
+    write_fleet_routes(path, ["t0", "t1"], ["a", "b"], [5.0, 0.0], 4, 10, 30)
+    assert idle_param(path) == "stop"
+    vehicles = [(v.get("id"), v.get("depart")) for v in ET.parse(path).getroot().iter("vehicle")]
+    assert vehicles == [("t1", "0.00"), ("t0", "5.00")]  # in order of departure
+    write_fleet_routes(path, ["t0"], ["a"], 0.0, 4, 10, 30, idle_algorithm="randomCircling")
+    assert idle_param(path) == "randomCircling"
+    with pytest.raises(ValueError, match=r"one of stop, randomCircling \(got 'taxistand'\)"):
+        write_fleet_routes(path, ["t0"], ["a"], 0.0, 4, 10, 30, idle_algorithm="taxistand")
