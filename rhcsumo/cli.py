@@ -11,8 +11,12 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rhcsumo.errors import RhcsumoError
+
+if TYPE_CHECKING:
+    from rhcsumo.config.scenario import Scenario
 
 
 def _scenario_arguments(command: argparse.ArgumentParser) -> None:
@@ -45,6 +49,21 @@ def _parser() -> argparse.ArgumentParser:
         help="runs at once, one process each (default: min(dispatchers, CPUs))",
     )
     run.add_argument("--no-progress", action="store_true", help="do not show progress bars")
+    run.add_argument(
+        "--replications",
+        metavar="K",
+        help="K seeds per date (simulation.seed, seed+1, ...); overrides replications.seeds",
+    )
+    run.add_argument(
+        "--dates",
+        metavar="DATE,DATE",
+        help="days to replay, e.g. 2008-05-20,2008-05-21; overrides replications.dates",
+    )
+    run.add_argument(
+        "--baseline",
+        metavar="LABEL",
+        help="the dispatcher of the paired differences; overrides replications.baseline",
+    )
 
     validate = commands.add_parser(
         "validate",
@@ -165,6 +184,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     )
     for line in model.lines[:1]:
         print(line)
+    reps = scenario.replications
+    if reps is not None and reps.count > 1:
+        dates = ", ".join(reps.dates) if reps.dates else "demand.date"
+        print(
+            f"replications: {reps.count} per dispatcher (dates {dates}; {reps.seeds} seed(s) "
+            f"each from {sim.seed}); paired differences against {scenario.baseline}"
+        )
     return 0
 
 
@@ -173,11 +199,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from rhcsumo.config.loading import load_scenario
     from rhcsumo.experiment.batch import run_scenario
+    from rhcsumo.experiment.replications import replication_overrides, single_replication
     from rhcsumo.report.comparison import comparison_markdown
 
     if args.jobs is not None and args.jobs < 1:
         raise RhcsumoError(f"--jobs must be >= 1, the number of runs at once (got {args.jobs})")
-    scenario = load_scenario(args.scenario, args.overrides)
+    replications = replication_overrides(args.replications, args.dates, args.baseline)
+    scenario = load_scenario(args.scenario, [*args.overrides, *replications])
+    single = single_replication(scenario)
+    if single is None:
+        return _run_replications(scenario, args)
+    scenario = single
     jobs = args.jobs or min(len(scenario.dispatchers), os.cpu_count() or 1)
     result = run_scenario(scenario, jobs=jobs, show_progress=not args.no_progress)
     summaries = list(result.summaries.values())
@@ -193,6 +225,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for label, summary in result.summaries.items():
         if summary.get("status") == "skipped":
             print(f"warning: {label} skipped: {summary.get('reason', '')}", file=sys.stderr)
+    return 0 if result.all_completed else 1
+
+
+def _run_replications(scenario: Scenario, args: argparse.Namespace) -> int:
+    from rhcsumo.experiment.replications import run_replications
+
+    result = run_replications(scenario, jobs=args.jobs, show_progress=not args.no_progress)
+    table = result.table
+    failed = table[(table["status"] == "failed") & (table["failed_in"] == "inputs")]
+    if len(failed) == len(table) and failed["reason"].nunique() == 1:
+        # every run stopped at one bad input before SUMO started: a user error, not a result
+        raise RhcsumoError(str(failed["reason"].iloc[0]))
+    print()
+    print(result.markdown)
+    print(f"\nresults: {result.folder} (replications.parquet, comparison.md)")
+    skipped = result.table[result.table["status"] == "skipped"]
+    for label, reason in dict(zip(skipped["dispatcher"], skipped["reason"], strict=True)).items():
+        print(f"warning: {label} skipped: {reason}", file=sys.stderr)
     return 0 if result.all_completed else 1
 
 
@@ -230,6 +280,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from rhcsumo.report.sweep_report import write_report
 
     report = write_report(args.results)
+    if report.replications is not None:
+        print(report.replications + "\n")
     print(f"report: {report.path}")
     for figure in report.figures:
         print(f"figure: {figure}")

@@ -1,5 +1,8 @@
-# Northern San Francisco on real streets: a weekday evening, 2008-05-20 17:00-19:00 (PDT),
-# with the cabspotting taxis and their requests replayed from the traces, and background cars.
+# Northern San Francisco on real streets: three weekday evenings, 17:00-17:20 (PDT) on
+# 2008-05-20, 21 and 22, with the cabspotting taxis and their requests replayed from the traces,
+# and background cars; the comparison gives means with 95% intervals over the three days and
+# the paired differences against nearest (docs/replications.md). --dates 2008-05-20 (or
+# --set replications.dates=null) runs the one evening of demand.date.
 #   python -m rhcsumo run scenarios/sf-north.yaml          (what `make run` runs)
 #   python -m rhcsumo learn-demand scenarios/sf-north.yaml (re-learns the fallback model)
 # Without the traces (a machine without ../shared/data), requests are drawn from the committed
@@ -7,7 +10,7 @@
 name: sf-north
 simulation:
   begin_s: 61200            # seconds since local midnight of demand.date: 17:00
-  end_s: 68400              # 19:00
+  end_s: 62400              # 17:20: two slots t2; three days of it take about 9 min on 2 cores
   step_length_s: 1.0
   seed: 7
 network:
@@ -34,6 +37,9 @@ history:
 dispatch:
   period_s: 600             # t2
   matching_period_s: 30
+replications:
+  dates: [2008-05-20, 2008-05-21, 2008-05-22]   # Tue, Wed, Thu: each a replication
+  seeds: 1                  # per date (simulation.seed, seed+1, ...); --replications K
 dispatchers:
   - kind: historical        # what the traces show for the same window and fleet (no SUMO)
   - kind: nearest           # central nearest-taxi matching; vacant taxis park

@@ -32,7 +32,7 @@ network: {{path: {GRID_NET}}}
 regions: {{grid: [2, 2]}}
 fleet: {{size: 5}}
 demand: {{rate_per_region_per_hour: 60}}
-dispatchers: [{{kind: none}}]
+dispatchers: [{{kind: nearest}}]
 output: {{folder: out}}
 """
 
@@ -45,7 +45,7 @@ regions: {{grid: [4, 4]}}
 fleet: {{size: 10}}
 demand: {{kind: model, date: 2008-05-20}}
 history: {{model: {SF_MODEL}, cache_dir: cache}}
-dispatchers: [{{kind: none}}]
+dispatchers: [{{kind: nearest}}]
 output: {{folder: out}}
 """
 
@@ -180,9 +180,16 @@ CASES = [
     ),
     Case(
         "wrong-type-mapping-for-list",
-        validate("dispatchers={kind: none}"),
+        validate("dispatchers={kind: nearest}"),
         "error",
         ("dispatchers: Input should be a valid list",),
+        {"s.yaml": GRID},
+    ),
+    Case(
+        "dispatcher-kind-renamed",
+        validate("dispatchers=[{kind: none}]"),
+        "warning",
+        ("dispatcher kind 'none' was renamed 'nearest'", "write kind: nearest"),
         {"s.yaml": GRID},
     ),
     Case(
@@ -427,7 +434,7 @@ CASES = [
         "warning",
         ("no requests in the window 0-300 s (Poisson demand)",),
         {"s.yaml": GRID},
-        log="out/t/*/none/run.log",
+        log="out/t/*/nearest/run.log",
     ),
     # --- the other commands
     Case(

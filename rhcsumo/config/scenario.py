@@ -4,6 +4,7 @@ sections."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -23,9 +24,22 @@ from rhcsumo.config.sections import (
     NetworkConfig,
     OutputConfig,
     RegionsConfig,
+    ReplicationsConfig,
     SimulationConfig,
+    _unset,
 )
 from rhcsumo.errors import ConfigError
+
+BASELINE = "nearest"  # the default baseline of the paired differences, when a run has it
+
+
+def default_baseline(dispatchers: Iterable[tuple[str, str]]) -> str | None:
+    """The default baseline among (label, kind) pairs: ``nearest`` when a dispatcher is labelled
+    so, else the first whose kind is not ``historical``; None when there is none."""
+    pairs = list(dispatchers)
+    if any(label == BASELINE for label, _ in pairs):
+        return BASELINE
+    return next((label for label, kind in pairs if kind != "historical"), None)
 
 
 class HistoryScenario(_Strict):
@@ -79,6 +93,7 @@ class Scenario(HistoryScenario):
     demand: DemandConfig
     background: BackgroundConfig = Field(default_factory=BackgroundConfig)
     dispatchers: list[DispatcherConfig] = Field(min_length=1)
+    replications: ReplicationsConfig | None = Field(None, exclude_if=_unset)
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -114,7 +129,37 @@ class Scenario(HistoryScenario):
                     "next step"
                 )
         self._check_rhc_period()
+        self._check_replications()
         return self
+
+    def _check_replications(self) -> None:
+        reps = self.replications
+        if reps is None:
+            return
+        if reps.dates is not None and self.demand.kind == "poisson":
+            raise ValueError(
+                "replications.dates are days to replay and need demand.kind trace or model; "
+                "Poisson demand has no date (replicate it with replications.seeds)"
+            )
+        if self.simulation.seed + reps.seeds > 2**31:
+            raise ValueError(
+                f"replications.seeds ({reps.seeds}) from simulation.seed ({self.simulation.seed}) "
+                "run past the largest seed, 2**31 - 1"
+            )
+        labels = [dispatcher_label(d) for d in self.dispatchers]
+        if reps.baseline is not None and reps.baseline not in labels:
+            raise ValueError(
+                f"replications.baseline: unknown dispatcher {reps.baseline!r}; choose one of: "
+                f"{', '.join(labels)}"
+            )
+
+    @property
+    def baseline(self) -> str | None:
+        """The dispatcher the paired differences are taken against (``replications.baseline``,
+        else :func:`default_baseline`)."""
+        if self.replications is not None and self.replications.baseline is not None:
+            return self.replications.baseline
+        return default_baseline((dispatcher_label(d), d.kind) for d in self.dispatchers)
 
     def _rhc_t1(self) -> tuple[int, str] | None:
         """t1 and its description when an RHC dispatcher runs (it splits t1 into whole t2)."""

@@ -324,6 +324,31 @@ class OutputConfig(_Strict):
     folder: ScenarioPath = Field(default_factory=lambda: Path("results").resolve())
 
 
+class ReplicationsConfig(_Strict):
+    """Replications of the comparison: every dispatcher on each of ``dates`` (days to replay;
+    default: just ``demand.date``) with ``seeds`` seeds each (``simulation.seed``, seed + 1,
+    ..., seed + seeds - 1). ``baseline`` names the dispatcher that the others' paired
+    differences are taken against; default ``nearest`` if there is one, else the first
+    dispatcher that is not ``historical``. One date and one seed is a single run."""
+
+    dates: list[LocalDate] | None = Field(None, min_length=1)
+    seeds: int = Field(1, ge=1, le=1000)
+    baseline: str | None = Field(None, min_length=1)
+
+    @field_validator("dates")
+    @classmethod
+    def _unique_dates(cls, value: list[str] | None) -> list[str] | None:
+        repeated = sorted({d for d in value or [] if value.count(d) > 1})
+        if repeated:
+            raise ValueError(f"lists {', '.join(repeated)} more than once; each date is a day")
+        return value
+
+    @property
+    def count(self) -> int:
+        """Replications per dispatcher: dates times seeds (one date when none are listed)."""
+        return len(self.dates or [None]) * self.seeds
+
+
 # The shared cabspotting copy beside the project (the data README's layout).
 # (normalised, not resolved: a shared/ that is a symbolic link keeps its name beside the project)
 DEFAULT_TRACES = Path(os.path.normpath(PROJECT_ROOT / ".." / "shared" / "data" / "cabspotting"))

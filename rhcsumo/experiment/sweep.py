@@ -22,7 +22,7 @@ from rhcsumo.experiment.batch import RUN_BAR_FORMAT
 from rhcsumo.experiment.executors import SUMMARY, DaskExecutor, LocalExecutor, Task
 from rhcsumo.experiment.sweep_spec import Run
 from rhcsumo.files import write_json, write_parquet
-from rhcsumo.report.comparison import write_comparison
+from rhcsumo.report.comparison import COMPARISON_ROWS, write_comparison
 
 # ----------------------------------------------------------------------------- running
 
@@ -57,6 +57,8 @@ TABLE_METRICS = (
     "failed_in",
     "reason",
 )
+# and every metric of the comparison (the replications' table and intervals read them)
+TABLE_METRICS += tuple(k for k, _, _ in COMPARISON_ROWS if k and k not in TABLE_METRICS)
 
 
 class SweepInterrupted(RhcsumoError):

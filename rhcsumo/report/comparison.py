@@ -1,5 +1,6 @@
 """The comparison of a scenario's dispatchers: a table of their summaries, written as
-``comparison.md`` and ``comparison.csv``.
+``comparison.md`` and ``comparison.csv``. A row with an empty key is a heading for the rows
+below it (a metric missing from a summary, e.g. of a run of an older version, shows "-").
 """
 
 from __future__ import annotations
@@ -12,13 +13,15 @@ import pandas as pd
 
 from rhcsumo.report.plots import plot_comparison, plot_dispatch_figures
 
-# Rows of the comparison table: (summary key, label, format).
+# Rows of the comparison table: (summary key, label, format); an empty key is a heading.
 COMPARISON_ROWS: list[tuple[str, str, str]] = [
     ("status", "status", "{}"),
     ("requests_total", "requests", "{:d}"),
     ("requests_served", "served (picked up)", "{:d}"),
     ("requests_unserved", "unserved", "{:d}"),
     ("requests_abandoned", "  of which abandoned", "{:d}"),
+    ("requests_abandoned_unassigned", "    never assigned a taxi", "{:.0f}"),
+    ("requests_abandoned_assigned", "    assigned, gave up waiting", "{:.0f}"),
     ("service_rate", "service rate", "{:.1%}"),
     ("wait_mean_s", "wait mean [s]", "{:.1f}"),
     ("wait_median_s", "wait median [s]", "{:.1f}"),
@@ -28,7 +31,28 @@ COMPARISON_ROWS: list[tuple[str, str, str]] = [
     ("to_pickup_km", "  to-pickup km", "{:.1f}"),
     ("idle_km_per_taxi", "idle km per taxi", "{:.2f}"),
     ("occupied_km", "occupied km", "{:.1f}"),
-    ("mismatch_mean", "supply-demand mismatch", "{:.3f}"),
+    ("", "repositioning", ""),
+    ("repositions_ordered", "  orders", "{:.0f}"),
+    ("repositions_arrived", "  arrived", "{:.0f}"),
+    ("repositions_intercepted", "  intercepted on the way", "{:.0f}"),
+    ("reposition_km_arrived", "  km of arrived orders", "{:.1f}"),
+    ("reposition_km_wasted", "  km of orders not arrived", "{:.1f}"),
+    ("", "supply-demand mismatch (slots weighted by their vacant taxis)", ""),
+    ("mismatch_plan_predicted", "  plan vs predicted r^1 (the paper's)", "{:.3f}"),
+    ("mismatch_after_realised", "  after the orders vs realised", "{:.3f}"),
+    ("mismatch_mean_realised", "  slot time average vs realised", "{:.3f}"),
+    ("mismatch_plan_realised", "  plan vs realised", "{:.3f}"),
+    ("mismatch_start_realised", "  slot start vs realised", "{:.3f}"),
+    ("mismatch_plan_predicted_unweighted", "  plan vs predicted r^1, unweighted", "{:.3f}"),
+    ("mismatch_after_realised_unweighted", "  after the orders vs realised, unweighted", "{:.3f}"),
+    ("mismatch_mean_realised_unweighted", "  slot time average vs realised, unweighted", "{:.3f}"),
+    ("mismatch_plan_realised_unweighted", "  plan vs realised, unweighted", "{:.3f}"),
+    ("mismatch_start_realised_unweighted", "  slot start vs realised, unweighted", "{:.3f}"),
+    ("mismatch_mean", "  slot start, unweighted (mismatch_mean, legacy)", "{:.3f}"),
+    ("", "RHC rounding (mean over steps)", ""),
+    ("rhc_J_E_relaxed_mean", "  J_E of the relaxed plan", "{:.3f}"),
+    ("rhc_J_E_rounded_mean", "  J_E of the rounded plan", "{:.3f}"),
+    ("rhc_rounding_loss_mean", "  rounding loss", "{:.3f}"),
     ("demand_source", "demand from", "{}"),
     ("taxis", "taxis", "{:d}"),
     ("mean_speed_mps", "mean speed, all [km/h]", "kmh"),
@@ -71,7 +95,7 @@ def comparison_table(summaries: dict[str, dict[str, Any]]) -> pd.DataFrame:
     """Metrics (rows) by dispatcher (columns), raw values."""
     return pd.DataFrame(
         {
-            label: {key: s.get(key) for key, _, _ in COMPARISON_ROWS}
+            label: {key: s.get(key) for key, _, _ in COMPARISON_ROWS if key}
             for label, s in summaries.items()
         }
     )
@@ -81,6 +105,9 @@ def comparison_markdown(summaries: dict[str, dict[str, Any]]) -> str:
     labels = list(summaries)
     lines = ["| metric | " + " | ".join(labels) + " |", "|---|" + "---:|" * len(labels)]
     for key, name, fmt in COMPARISON_ROWS:
+        if not key:
+            lines.append(f"| **{name}** |" + " |" * len(labels))
+            continue
         cells = [_format(summaries[label].get(key), fmt) for label in labels]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     reasons = [f"- {label}: {s['reason']}" for label, s in summaries.items() if s.get("reason")]

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure  # no pyplot: no global backend or figure state
 
+from rhcsumo.report.intervals import half_width_from_sd
 from rhcsumo.report.stats import (
     DPI,
     REFERENCE_KIND,
@@ -63,12 +64,19 @@ class _Sweep:
 
 
 def _cell(mean: float, sd: float, n: float, spec: str = ".3f") -> str:
-    """``mean ± sd (n)``; ``mean (1)`` for one replicate; an em dash for none."""
+    """``mean ± half-width (n)``, the half-width of the 95% interval of the mean from the
+    sample sd (Student t, n - 1 degrees of freedom); ``mean (1)`` for one replicate; an em dash
+    for none."""
     if not n or pd.isna(mean):
         return "—"
     if n < 2 or pd.isna(sd):
         return f"{mean:{spec}} ({int(n)})"
-    return f"{mean:{spec}} ± {sd:{spec}} ({int(n)})"
+    return f"{mean:{spec}} ± {half_width_from_sd(sd, n):{spec}} ({int(n)})"
+
+
+def _half_widths(sd: pd.Series, n: pd.Series) -> np.ndarray:
+    """Error bars: the 95% half-width where n > 1, else 0."""
+    return np.array([0.0 if pd.isna(h) else h for h in map(half_width_from_sd, sd, n)])
 
 
 def _stat_cell(record: dict, metric: str, spec: str, scale: float = 1.0) -> str:
@@ -88,17 +96,17 @@ def _series(rows, x: str, params, exclude=(), metrics=SUMMARY, also=()) -> pd.Da
     out = aggregate(rows, ["kind", *keys, x, *also], metrics)
     names = []
     for record in out.to_dict("records"):
-        kind = "none (no dispatch)" if record["kind"] == REFERENCE_KIND else record["kind"]
+        kind = "nearest (no rebalancing)" if record["kind"] == REFERENCE_KIND else record["kind"]
         names.append(" ".join(filter(None, [kind, _param_label({k: record[k] for k in keys})])))
     return out.assign(series=names)
 
 
 def _plot_against(ax, series: pd.DataFrame, x: str, metric: str, scale: float = 1.0) -> None:
-    """One line per series with error bars where n > 1; a series without x values (no dispatch
-    against beta) is a dashed level with a +-sd band."""
+    """One line per series with error bars (95% intervals) where n > 1; a series without x
+    values (no dispatch against beta) is a dashed level with its interval as a band."""
     for name, part in series.dropna(subset=[f"{metric}_mean"]).groupby("series", sort=False):
         mean = part[f"{metric}_mean"].to_numpy(float)
-        err = np.where(part[f"{metric}_n"] > 1, part[f"{metric}_sd"].fillna(0), 0.0)
+        err = _half_widths(part[f"{metric}_sd"], part[f"{metric}_n"])
         if part[x].isna().all():
             line = ax.axhline(mean[0], linestyle="--", label=name)
             if err[0] > 0:
@@ -116,15 +124,15 @@ def _finish(ax, **settings) -> None:
 
 
 def _grouped_bars(ax, groups: list, bars: dict[str, pd.DataFrame], names=None) -> list:
-    """Bars per group and label (frames indexed by group, with mean, sd, n), error bars where
-    n > 1, group names as ticks. Returns each label's bar centres."""
+    """Bars per group and label (frames indexed by group, with mean, sd, n), error bars (95%
+    intervals) where n > 1, group names as ticks. Returns each label's bar centres."""
     x = np.arange(len(groups))
     width = 0.8 / max(1, len(bars))
     centres = []
     for k, (label, stats) in enumerate(bars.items()):
         stats = stats.reindex(groups)
         offset = x + (k - (len(bars) - 1) / 2) * width
-        err = np.where(stats["n"] > 1, stats["sd"].fillna(0), 0.0)
+        err = _half_widths(stats["sd"], stats["n"])
         ax.bar(offset, stats["mean"].fillna(0), width, yerr=err, capsize=2, label=label)
         centres.append(offset)
     ax.set_xticks(x, names or [str(g) for g in groups])

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from rhcsumo.report.figures import (
@@ -12,6 +11,7 @@ from rhcsumo.report.figures import (
     _cell,
     _finish,
     _grouped_bars,
+    _half_widths,
     _md_table,
     _NotInSweep,
     _per_run,
@@ -26,6 +26,7 @@ from rhcsumo.report.stats import (
     HISTORICAL_KIND,
     PAPER_BETA,
     PAPER_BETA_COLUMNS,
+    REFERENCE_KIND,
     REFERENCE_KINDS,
     _reference,
     _slices,
@@ -255,7 +256,7 @@ def _section_period(s: _Sweep) -> str:
     if shares.empty:
         parts.append("No run folder has slots.parquet: no per-region comparison.")
         return "\n\n".join(parts)
-    # per replicate the mean share over its windows, then mean +- sd over replicates
+    # per replicate the mean share over its windows, then mean and interval over replicates
     metrics = ["vacant_share", "request_share"]
     by_region = _series(shares, "period_s", s.params, metrics=metrics, also=["region"])
     by_region["bar"] = [
@@ -290,8 +291,8 @@ def _section_period(s: _Sweep) -> str:
 MEASURES = ("mismatch_mean", "idle_km")
 ROBUST_PAIRS = (
     ("rhc-robust", "rhc"),
-    ("rhc-robust", "none"),
-    ("rhc", "none"),
+    ("rhc-robust", REFERENCE_KIND),
+    ("rhc", REFERENCE_KIND),
     ("rhc-robust", HISTORICAL_KIND),
     ("rhc", HISTORICAL_KIND),
 )
@@ -331,8 +332,8 @@ def _section_robust(s: _Sweep) -> str:
     parts.append(
         "Paper (event day 2008-05-31): robust RHC reduces the mismatch by 25% against nominal "
         "RHC and by 46% against no dispatch; nominal RHC by 28% against no dispatch. The "
-        "paper's no dispatch is the traces' record, `historical` here; `none` is SUMO "
-        "without rebalancing."
+        "paper's no dispatch is the traces' record, `historical` here; `nearest` is SUMO "
+        "without rebalancing (central matching, parked taxis)."
     )
     stats = pd.concat(frames, ignore_index=True)
     groups = list(dict.fromkeys(stats["slice"]))
@@ -355,7 +356,7 @@ def _section_pareto(s: _Sweep) -> str:
     fig, ax = s.figure(8, 5.5)
     x, y, wait = configs["idle_km_mean"], configs["mismatch_mean_mean"], configs["wait_mean_s_mean"]
     error = {
-        key: np.where(configs[f"{m}_n"] > 1, configs[f"{m}_sd"].fillna(0), 0.0)
+        key: _half_widths(configs[f"{m}_sd"], configs[f"{m}_n"])
         for key, m in (("xerr", "idle_km"), ("yerr", "mismatch_mean"))
     }
     ax.errorbar(x, y, **error, fmt="none", ecolor="0.6", capsize=2, zorder=1)

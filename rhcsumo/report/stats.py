@@ -10,7 +10,7 @@ listed under "Not in this sweep" with the reason.
 
 Replicates: rows that differ only in ``seed`` and/or ``date`` are replicates of one
 configuration. Rows of one configuration with the same (seed, date) are one replicate (a
-``none`` dispatcher repeated in every run of a beta sweep is one simulation, not several) and
+``nearest`` dispatcher repeated in every run of a beta sweep is one simulation, not several) and
 are averaged first. Aggregates are the mean, the sample standard deviation (ddof 1) and n over
 replicates, of completed rows only. Reductions are paired: ``100 (1 - x_i / ref_i)`` for each
 replicate i that both have, then mean, sd and n.
@@ -42,7 +42,7 @@ PARAMS = (
 )
 # What a no-dispatch row shares with the rows it is the reference of.
 CONTEXT = ("begin_s", "end_s", "period_s", "regions")
-REFERENCE_KIND = "none"
+REFERENCE_KIND = "nearest"  # no rebalancing (kind `none` before it was renamed)
 HISTORICAL_KIND = "historical"  # what the traces show: the paper's "without dispatch"
 REFERENCE_KINDS = (REFERENCE_KIND, HISTORICAL_KIND)
 IDENTITY = ("run_id", "dispatcher", "kind", "folder")
@@ -70,6 +70,8 @@ def _prepare(table: pd.DataFrame, source: str = "results table") -> pd.DataFrame
             f"{source}: lacks column(s) {', '.join(missing)}; rerun the sweep with this version"
         )
     t = table.copy()
+    if "kind" in t:  # results of the versions before `none` was renamed `nearest`
+        t["kind"] = t["kind"].replace({"none": REFERENCE_KIND})
     for name in (*PARAMS, *SUMMARY, "wall_time_s", "vacant_km", "to_pickup_km"):
         if name != "regions":
             t[name] = pd.to_numeric(t[name], errors="coerce") if name in t else np.nan

@@ -14,7 +14,7 @@ def test_smoke_scenario_loads_with_paths_relative_to_the_file() -> None:
     assert scenario.network.path == GRID_NET
     assert scenario.output.folder == (SMOKE.parent / "../results").resolve()
     assert scenario.regions.n == 4
-    assert [d.kind for d in scenario.dispatchers] == ["none", "sumo-greedy"]
+    assert [d.kind for d in scenario.dispatchers] == ["nearest", "sumo-greedy"]
 
 
 def test_minimal_scenario_gets_defaults(tmp_path: Path) -> None:
@@ -57,9 +57,11 @@ BAD_OVERRIDES = [
     (["demand.destination=nowhere"], ["demand.destination", "'uniform'"]),
     (["regions.grid=[2]"], ["regions.grid", "at least 2"]),
     (["regions.grid=[0,2]"], ["regions.grid[0]", ">= 1"]),
-    (["dispatchers.0.kind=rhcc"], ["unknown dispatcher kind 'rhcc'", "none, sumo-greedy"]),
+    (["dispatchers.0.kind=rhcc"], ["unknown dispatcher kind 'rhcc'", "nearest, cruise, sumo"]),
     (["dispatchers=[]"], ["dispatchers", "at least 1"]),
-    (["dispatchers=[{kind: none}, {kind: none}]"], ["names must be unique", "none"]),
+    (["dispatchers=[{kind: nearest}, {kind: nearest}]"], ["names must be unique", "nearest"]),
+    (["dispatchers=[{kind: none}, {kind: nearest}]"], ["names must be unique", "nearest"]),
+    (["dispatchers=[{kind: cruise, hail_radius_m: 0}]"], ["hail_radius_m", "greater than 0"]),
     (["dispatchers.0.colour=red"], ["dispatchers[0].colour", "unknown key", "kind, name"]),
     (["network.path=missing.net.xml"], ["network file not found", "missing.net.xml"]),
     (["network.path=foo.txt"], [".net.xml or .net.xml.gz"]),
@@ -98,7 +100,7 @@ def test_bad_values_give_one_line_errors(
 )
 def test_malformed_overrides(override: str, expected: str) -> None:
     with pytest.raises(ConfigError, match=expected.replace("[", r"\[")):
-        apply_override({"dispatchers": [{"kind": "none"}]}, override)
+        apply_override({"dispatchers": [{"kind": "nearest"}]}, override)
 
 
 def test_overrides_are_applied_and_validated(tmp_path: Path) -> None:
@@ -128,8 +130,8 @@ def test_project_defaults_point_beside_the_project() -> None:
 
 def test_overrides_name_dispatchers_and_refuse_ambiguous_positions(tmp_path: Path) -> None:
     text = MINIMAL.replace(
-        "dispatchers: [{kind: none}]",
-        "dispatchers: [{kind: none}, {kind: rhc, name: fast}, {kind: rhc}]",
+        "dispatchers: [{kind: nearest}]",
+        "dispatchers: [{kind: nearest}, {kind: rhc, name: fast}, {kind: rhc}]",
     )
     path = write_scenario(tmp_path, text)
     scenario = load_scenario(path, ["dispatchers.fast.beta_per_km=2", "dispatchers.rhc.alpha_m=9"])
@@ -137,7 +139,30 @@ def test_overrides_name_dispatchers_and_refuse_ambiguous_positions(tmp_path: Pat
     assert [getattr(d, "alpha_m", None) for d in scenario.dispatchers] == [None, 3000.0, 9.0]
     with pytest.raises(ConfigError, match=r"dispatchers\.1 names a dispatcher by its position"):
         load_scenario(path, ["dispatchers.1.beta_per_km=2"])
-    with pytest.raises(ConfigError, match=r"no dispatcher named 'slow' \(have: none, fast, rhc\)"):
+    with pytest.raises(
+        ConfigError, match=r"no dispatcher named 'slow' \(have: nearest, fast, rhc\)"
+    ):
         load_scenario(path, ["dispatchers.slow.beta_per_km=2"])
     single = write_scenario(tmp_path, MINIMAL, "one.yaml")
     assert load_scenario(single, ["dispatchers.0.name=base"]).dispatchers[0].name == "base"
+
+
+def test_kind_none_is_the_old_name_of_nearest_and_warns(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    text = MINIMAL.replace("[{kind: nearest}]", "[{kind: none}, {kind: none, name: mine}]")
+    path = write_scenario(tmp_path, text)
+    with caplog.at_level("WARNING", logger="rhcsumo.config.dispatchers"):
+        scenario = load_scenario(path, ["dispatchers.nearest.name=renamed"])
+    assert [(d.kind, d.name) for d in scenario.dispatchers] == [
+        ("nearest", "renamed"),
+        ("nearest", "mine"),
+    ]
+    warnings = [r.getMessage() for r in caplog.records]
+    assert len(warnings) == 2 and len(set(warnings)) == 1  # one line per entry, the same line
+    assert "dispatcher kind 'none' was renamed 'nearest'" in warnings[0]
+    new = write_scenario(tmp_path, MINIMAL, "new.yaml")
+    assert load_scenario(new).dispatchers[0].kind == "nearest"
+    # the label of an old entry is its new kind: an override names it so, and the old name says
+    with pytest.raises(ConfigError, match=r"kind none was renamed nearest, name it "):
+        load_scenario(path, ["dispatchers.none.name=x"])

@@ -45,7 +45,7 @@ def test_one_dispatchers_missing_input_does_not_fail_anothers(tmp_path: Path):
     one = for_dispatcher(scenario, "nearest")
     assert [d.kind for d in one.dispatchers] == ["nearest"]
     inputs = prepare_inputs(one, SF_NET)
-    assert inputs.demand_source == "model" and len(inputs.requests) > 500
+    assert inputs.demand_source == "model" and len(inputs.requests) > 150  # in 20 minutes
 
 
 def test_validate_without_the_traces_names_what_would_be_skipped(tmp_path: Path):

@@ -103,7 +103,7 @@ def test_load_sweep_reads_a_base_relative_to_the_file(tmp_path: Path):
 
 
 TINY = MINIMAL.replace("simulation: {end_s: 600, seed: 3}", "simulation: {end_s: 300, seed: 3}")
-TWO = TINY.replace("dispatchers: [{kind: none}]", "dispatchers: [{kind: none}, {kind: rhc}]")
+TWO = TINY.replace("dispatchers: [{kind: nearest}]", "dispatchers: [{kind: nearest}, {kind: rhc}]")
 
 
 def _sweep_files(tmp_path: Path, base: str, axes: str) -> tuple[Path, Path]:
@@ -125,10 +125,10 @@ def test_a_sweep_runs_resumes_and_never_deletes(tmp_path: Path):
     assert "2 runs: 4 dispatcher run(s) done now, 0 already complete" in done.stdout
     table = pd.read_parquet(folder / "results.parquet")
     assert table["simulation.seed"].tolist() == [1, 1, 2, 2]
-    assert table["dispatcher"].tolist() == ["none", "rhc", "none", "rhc"]
+    assert table["dispatcher"].tolist() == ["nearest", "rhc", "nearest", "rhc"]
     assert (table["status"] == "completed").all() and (table["requests_total"] > 0).all()
     # the context columns the report groups by
-    assert table["kind"].tolist() == ["none", "rhc", "none", "rhc"]
+    assert table["kind"].tolist() == ["nearest", "rhc", "nearest", "rhc"]
     assert table["n_regions"].tolist() == [4] * 4 and table["regions"].iloc[0] == "2x2"
     assert table["beta_per_km"].isna().tolist() == [True, False, True, False]
     assert table["folder"].iloc[1] == f"{table['run_id'].iloc[1]}/rhc"
@@ -144,17 +144,17 @@ def test_a_sweep_runs_resumes_and_never_deletes(tmp_path: Path):
     assert pd.read_parquet(folder / "results.parquet")[cols].equals(table[cols])
     # a dispatcher run without a completed summary (killed, failed) is moved aside, not
     # deleted, and done again; its finished sibling is not
-    sibling = (folder / ids[1] / "none" / "summary.json").stat().st_mtime_ns
+    sibling = (folder / ids[1] / "nearest" / "summary.json").stat().st_mtime_ns
     (folder / ids[1] / "complete.json").unlink()
     (folder / ids[1] / "rhc" / "summary.json").unlink()
     third = run_cli("sweep", str(sweep), "--no-progress")
     assert "1 dispatcher run(s) done now, 3 already complete" in third.stdout, third.stdout
     aside = list((folder / ids[1]).glob("rhc.incomplete-*"))
     assert len(aside) == 1 and (aside[0] / "steps.parquet").is_file()
-    assert (folder / ids[1] / "none" / "summary.json").stat().st_mtime_ns == sibling
+    assert (folder / ids[1] / "nearest" / "summary.json").stat().st_mtime_ns == sibling
     marker = json.loads((folder / ids[1] / "complete.json").read_text())
     assert marker["params"] == {"simulation.seed": 2} and set(marker["summaries"]) == {
-        "none",
+        "nearest",
         "rhc",
     }
     assert pd.read_parquet(folder / "results.parquet")[cols[:4]].equals(table[cols[:4]])
@@ -175,7 +175,7 @@ def test_a_sweep_killed_on_purpose_loses_only_the_runs_in_flight(tmp_path: Path)
     sweep, folder = _sweep_files(tmp_path, longer, "  simulation.seed: [1, 2, 3]\n")
     proc = start_cli("sweep", str(sweep), "--no-progress", "-j", "1")
     # the first run complete, the second one simulating
-    assert wait_for(folder, "*/complete.json") and wait_for(folder, "*/none/tripinfo.xml", 2)
+    assert wait_for(folder, "*/complete.json") and wait_for(folder, "*/nearest/tripinfo.xml", 2)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=30)  # reaped, its pipes closed
     # the orphaned run process notices and records an interrupted run (on a busy machine the
@@ -183,23 +183,23 @@ def test_a_sweep_killed_on_purpose_loses_only_the_runs_in_flight(tmp_path: Path)
     deadline = time.monotonic() + 240
     summaries: list[dict] = []
     while time.monotonic() < deadline:
-        started = len(list(folder.glob("*/none/tripinfo.xml")))
-        summaries = [json.loads(p.read_text()) for p in folder.glob("*/none/summary.json")]
+        started = len(list(folder.glob("*/nearest/tripinfo.xml")))
+        summaries = [json.loads(p.read_text()) for p in folder.glob("*/nearest/summary.json")]
         if len(summaries) == started:
             break
         time.sleep(0.1)
     statuses = sorted(s["status"] for s in summaries)
     assert statuses == ["completed", "interrupted"], statuses
     finished = next(p for p in folder.glob("*/complete.json"))
-    finished_mtime = (finished.parent / "none" / "summary.json").stat().st_mtime_ns
+    finished_mtime = (finished.parent / "nearest" / "summary.json").stat().st_mtime_ns
 
     from tests.conftest import run_cli
 
     rerun = run_cli("sweep", str(sweep), "--no-progress")
     assert rerun.returncode == 0, rerun.stderr
     assert "3 runs: 2 dispatcher run(s) done now, 1 already complete" in rerun.stdout
-    assert (finished.parent / "none" / "summary.json").stat().st_mtime_ns == finished_mtime
-    assert len(list(folder.glob("*/none.incomplete-*"))) == 1
+    assert (finished.parent / "nearest" / "summary.json").stat().st_mtime_ns == finished_mtime
+    assert len(list(folder.glob("*/nearest.incomplete-*"))) == 1
     table = pd.read_parquet(folder / "results.parquet")
     assert sorted(table["simulation.seed"]) == [1, 2, 3] and (table["status"] == "completed").all()
 
@@ -215,17 +215,17 @@ def test_ctrl_c_stops_a_sweep_gracefully(tmp_path: Path):
     longer = MINIMAL.replace("end_s: 600", "end_s: 86400").replace("size: 10", "size: 30")
     sweep, folder = _sweep_files(tmp_path, longer, "  simulation.seed: [1, 2]\n")
     proc = start_cli("sweep", str(sweep), "--no-progress", "-j", "1")
-    assert wait_for(folder, "*/none/tripinfo.xml")
+    assert wait_for(folder, "*/nearest/tripinfo.xml")
     time.sleep(1.0)  # SUMO started: the run is simulating
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (out, err)
     assert "interrupted; finished runs are kept" in err
-    summaries = [json.loads(p.read_text()) for p in folder.glob("*/none/summary.json")]
+    summaries = [json.loads(p.read_text()) for p in folder.glob("*/nearest/summary.json")]
     assert [s["status"] for s in summaries] == ["interrupted"]
-    assert not list(folder.glob("*/none.incomplete-*"))
+    assert not list(folder.glob("*/nearest.incomplete-*"))
     table = pd.read_parquet(folder / "results.parquet")  # what was done, with its status
-    assert table[["dispatcher", "status"]].values.tolist() == [["none", "interrupted"]]
+    assert table[["dispatcher", "status"]].values.tolist() == [["nearest", "interrupted"]]
 
 
 def test_a_run_process_that_dies_leaves_a_failed_summary(tmp_path: Path):
@@ -233,7 +233,7 @@ def test_a_run_process_that_dies_leaves_a_failed_summary(tmp_path: Path):
 
     seen: list[float] = []
     summary = run_process(
-        {"name": "broken"}, "none", tmp_path / "n.xml", tmp_path / "run", seen.append
+        {"name": "broken"}, "nearest", tmp_path / "n.xml", tmp_path / "run", seen.append
     )
     assert summary["status"] == "failed"
     assert summary["reason"].startswith("run process exited with status 1: ")
@@ -282,13 +282,13 @@ def test_set_changes_the_base_for_every_run(tmp_path: Path):
     write_scenario(tmp_path, MINIMAL, "base.yaml")
     sweep = write_scenario(
         tmp_path,
-        "base: base.yaml\nset:\n  simulation.end_s: 900\n  dispatchers: [{kind: none}, "
+        "base: base.yaml\nset:\n  simulation.end_s: 900\n  dispatchers: [{kind: nearest}, "
         "{kind: rhc, name: r2, beta_per_km: 0.02}]\naxes:\n  simulation.seed: [1, 2]\n",
         "sweep.yaml",
     )
     runs = load_sweep(sweep)
     assert [r.scenario.simulation.end_s for r in runs] == [900.0, 900.0]
-    assert [d.kind for d in runs[0].scenario.dispatchers] == ["none", "rhc"]
+    assert [d.kind for d in runs[0].scenario.dispatchers] == ["nearest", "rhc"]
     bad = write_scenario(tmp_path, "base: base.yaml\nset: [1]\naxes: {a: [1]}\n", "bad.yaml")
     with pytest.raises(ConfigError, match="set must be a mapping"):
         load_sweep(bad)

@@ -67,8 +67,8 @@ def replicate_table() -> pd.DataFrame:
             row("rhc", 1, A, run="r2", idle_km=14.0, wait_mean_s=140.0),
             row("rhc", 1, B, idle_km=20.0, wait_mean_s=200.0),
             row("rhc", 2, A, idle_km=31.0, wait_mean_s=NAN),
-            row("none", 1, A, idle_km=40.0, wait_mean_s=300.0),
-            row("none", 2, A, idle_km=50.0, wait_mean_s=300.0),
+            row("nearest", 1, A, idle_km=40.0, wait_mean_s=300.0),
+            row("nearest", 2, A, idle_km=50.0, wait_mean_s=300.0),
         ]
     )
 
@@ -79,7 +79,7 @@ def test_the_table_fixture_has_every_required_column():
 
 def test_aggregate_by_hand():
     out = aggregate(replicate_table(), ["kind"], ["idle_km", "wait_mean_s"]).set_index("kind")
-    assert list(out.index) == ["none", "rhc"]  # sorted groups
+    assert list(out.index) == ["nearest", "rhc"]  # sorted groups
     # rhc replicates: 12 (the two (1, A) rows), 20 (1, B: another date), 31
     assert out.loc["rhc", "idle_km_mean"] == pytest.approx(21.0)
     assert out.loc["rhc", "idle_km_sd"] == pytest.approx(sd(12.0, 20.0, 31.0))
@@ -89,9 +89,9 @@ def test_aggregate_by_hand():
     assert out.loc["rhc", "wait_mean_s_mean"] == pytest.approx(160.0)
     assert out.loc["rhc", "wait_mean_s_sd"] == pytest.approx(sd(120.0, 200.0))
     assert out.loc["rhc", "wait_mean_s_n"] == 2
-    assert out.loc["none", "idle_km_mean"] == pytest.approx(45.0)
-    assert out.loc["none", "idle_km_sd"] == pytest.approx(math.sqrt(50.0))
-    assert out.loc["none", "wait_mean_s_sd"] == pytest.approx(0.0)
+    assert out.loc["nearest", "idle_km_mean"] == pytest.approx(45.0)
+    assert out.loc["nearest", "idle_km_sd"] == pytest.approx(math.sqrt(50.0))
+    assert out.loc["nearest", "wait_mean_s_sd"] == pytest.approx(0.0)
 
 
 def test_aggregate_of_one_replicate_has_no_sd_and_of_nothing_no_rows():
@@ -112,11 +112,11 @@ def test_configurations_leave_out_failed_rows_and_pool_dates_as_replicates():
     failed = row("rhc", 3, A, idle_km=900.0, status="failed")
     configs = configurations(pd.concat([t, pd.DataFrame([failed])], ignore_index=True))
     configs = configs.set_index("label")
-    assert sorted(configs.index) == ["none", "rhc"]  # nothing varies but the dispatcher
+    assert sorted(configs.index) == ["nearest", "rhc"]  # nothing varies but the dispatcher
     assert configs.loc["rhc", "idle_km_mean"] == pytest.approx(21.0)
     assert configs.loc["rhc", "idle_km_n"] == 3
     assert configs.loc["rhc", "service_rate_mean"] == pytest.approx(0.9)
-    assert configs.loc["none", "idle_km_n"] == 2
+    assert configs.loc["nearest", "idle_km_n"] == 2
 
 
 def test_configurations_split_by_a_parameter_not_by_a_replicate():
@@ -164,11 +164,11 @@ def test_paired_reduction_pairs_by_seed_and_date_only():
     )
     reference = pd.DataFrame(
         [
-            row("none", 1, A, idle_km=40.0),
-            row("none", 1, B, idle_km=25.0),
-            row("none", 2, A, idle_km=62.0),
-            row("none", 4, A, idle_km=99.0),  # no rhc row of (4, A)
-            row("none", 5, A, idle_km=0.0),
+            row("nearest", 1, A, idle_km=40.0),
+            row("nearest", 1, B, idle_km=25.0),
+            row("nearest", 2, A, idle_km=62.0),
+            row("nearest", 4, A, idle_km=99.0),  # no rhc row of (4, A)
+            row("nearest", 5, A, idle_km=0.0),
         ]
     )
     mean, spread, n = paired_reduction(rows, reference, "idle_km")
@@ -180,7 +180,7 @@ def test_paired_reduction_pairs_by_seed_and_date_only():
 
 def test_paired_reduction_skips_a_missing_metric_and_needs_two_pairs_for_an_sd():
     t = replicate_table()
-    rhc, none = t[t["kind"] == "rhc"], t[t["kind"] == "none"]
+    rhc, none = t[t["kind"] == "rhc"], t[t["kind"] == "nearest"]
     # waits: rhc (1, A) 120 s, (2, A) missing; none 300 s each: only (1, A) pairs
     mean, spread, n = paired_reduction(rhc, none, "wait_mean_s")
     assert (n, mean) == (1, pytest.approx(60.0)) and math.isnan(spread)
@@ -190,7 +190,7 @@ def test_paired_reduction_skips_a_missing_metric_and_needs_two_pairs_for_an_sd()
 
 def test_paired_reduction_without_dates_pairs_by_seed():
     rows = pd.DataFrame([row("rhc", s, None, idle_km=km) for s, km in [(1, 5.0), (2, 15.0)]])
-    ref = pd.DataFrame([row("none", s, None, idle_km=km) for s, km in [(2, 30.0), (1, 10.0)]])
+    ref = pd.DataFrame([row("nearest", s, None, idle_km=km) for s, km in [(2, 30.0), (1, 10.0)]])
     mean, spread, n = paired_reduction(rows, ref, "idle_km")
     assert (n, mean, spread) == (2, pytest.approx(50.0), pytest.approx(0.0))
 
@@ -222,9 +222,9 @@ def beta_slices() -> pd.DataFrame:
             )
     rows.append(row("rhc", 1, horizon_steps=8.0, beta_per_km=0.0, mismatch_mean=0.1))
     rows += [
-        row("none", 1, mismatch_mean=1.0, idle_km=60.0),
-        row("none", 2, mismatch_mean=0.8, idle_km=48.0),
-        row("none", 1, period_s=300.0, mismatch_mean=9.0, idle_km=999.0),
+        row("nearest", 1, mismatch_mean=1.0, idle_km=60.0),
+        row("nearest", 2, mismatch_mean=0.8, idle_km=48.0),
+        row("nearest", 1, period_s=300.0, mismatch_mean=9.0, idle_km=999.0),
     ]
     return pd.DataFrame(rows)
 

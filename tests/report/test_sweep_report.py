@@ -68,7 +68,7 @@ def beta_sweep() -> pd.DataFrame:
         run = f"b{beta:g}s{seed}"
         rows.append(row("rhc", seed, run, beta_per_km=beta, mismatch_mean=mismatch, idle_km=idle))
         mismatch, idle = none[seed]
-        rows.append(row("none", seed, run, mismatch_mean=mismatch, idle_km=idle))
+        rows.append(row("nearest", seed, run, mismatch_mean=mismatch, idle_km=idle))
     failed = row("rhc", 3, "b2s3", beta_per_km=2.0, mismatch_mean=9.0, idle_km=900.0)
     rows.append({**failed, "status": "failed"})
     return pd.DataFrame(rows)
@@ -125,9 +125,9 @@ def test_beta_table_has_the_traces_column_and_the_split_of_idle_km():
 def test_aggregate_averages_duplicate_replicates_and_keeps_nan_groups():
     t = pd.DataFrame(
         [
-            row("none", 1, "a", idle_km=10.0),
-            row("none", 1, "b", idle_km=20.0),  # the same simulation, another run: one replicate
-            row("none", 2, "a", idle_km=30.0),
+            row("nearest", 1, "a", idle_km=10.0),
+            row("nearest", 1, "b", idle_km=20.0),  # the same simulation, another run: one replicate
+            row("nearest", 2, "a", idle_km=30.0),
         ]
     )
     out = aggregate(t, ["kind", "beta_per_km"], ["idle_km"]).iloc[0]
@@ -146,17 +146,17 @@ def test_aggregate_averages_duplicate_replicates_and_keeps_nan_groups():
 def test_configurations_label_by_what_varies_and_hidden_axes_split():
     t = beta_sweep()
     labels = sorted(configurations(t)["label"])
-    assert labels == ["none", "rhc β=0", "rhc β=2"]
+    assert labels == ["nearest", "rhc β=0", "rhc β=2"]
     # a fleet-size axis is a parameter, not a replicate; a seed axis is a replicate
     t = pd.DataFrame(
         [
-            row("none", s, f"f{f}s{s}", **{"fleet.size": f, "simulation.seed": s})
+            row("nearest", s, f"f{f}s{s}", **{"fleet.size": f, "simulation.seed": s})
             for f in (10, 20)
             for s in (1, 2)
         ]
     )
     configs = configurations(t)
-    assert sorted(configs["label"]) == ["none fleet.size=10", "none fleet.size=20"]
+    assert sorted(configs["label"]) == ["nearest fleet.size=10", "nearest fleet.size=20"]
     assert configs["idle_km_n"].tolist() == [2, 2]
 
 
@@ -256,8 +256,10 @@ def test_report_of_a_beta_sweep_through_the_cli(tmp_path: Path, capsys: pytest.C
     assert "![mismatch and idle km against β](report-beta.png)" in text
     assert "5 runs, 9 dispatcher rows: 8 completed, 1 failed" in text
     assert "failed: `b2s3/rhc` (rhc, run b2s3)" in text
-    assert "| s/d error reduction vs no dispatch [%] | 42.5 ± 24.7 (2) |" in text
-    assert "| total cost = s/d error + β × idle km per slot | 0.500 ± 0.141 (2) |" in text
+    # cells are mean ± the 95% half-width; for n = 2, t_{0.975, 1} |x_1 - x_2| / 2 with
+    # t_{0.975, 1} = 12.706: reductions 60 and 25 %, total costs 0.4 and 0.6
+    assert "| s/d error reduction vs no dispatch [%] | 42.5 ± 222.4 (2) |" in text
+    assert "| total cost = s/d error + β × idle km per slot | 0.500 ± 1.271 (2) |" in text
     assert "2.049" in text  # the paper's table beside ours
     missing = text.split("## Not in this sweep")[1]
     for title, reason in [
@@ -278,7 +280,7 @@ def test_report_with_every_section(tmp_path: Path):
     for seed in (1, 2):
         base = {"seed": seed, "run": f"base{seed}"}
         rows += [
-            row("none", **base, idle_km=60.0 + seed),
+            row("nearest", **base, idle_km=60.0 + seed),
             row("rhc", **base, idle_km=30.0 + seed, mismatch_mean=0.4),
             row("rhc-robust", **base, idle_km=33.0 + seed, mismatch_mean=0.3),
             row("historical", **base, idle_km=70.0, mismatch_mean=0.9, wait_mean_s=NAN),
@@ -293,7 +295,7 @@ def test_report_with_every_section(tmp_path: Path):
             run = f"{key}{seed}"
             change = {key: value, "regions": "3x3"} if key == "n_regions" else {key: value}
             rows.append(row("rhc", seed, run, **change, idle_km=25.0))
-            rows.append(row("none", seed, run, **change, idle_km=61.0))
+            rows.append(row("nearest", seed, run, **change, idle_km=61.0))
     folder = tmp_path / "all"
     write_runs(folder, pd.DataFrame(rows).assign(end_s=7200.0))  # two hours
     report = write_report(folder)
@@ -303,14 +305,18 @@ def test_report_with_every_section(tmp_path: Path):
         for x in ("beta", "alpha", "regions", "horizon", "period", "period-regions", "robust")
     }
     text = report.path.read_text(encoding="utf-8")
-    assert "Not in this sweep" not in text
+    # every section but the replications' comparison, which needs one configuration a dispatcher
+    assert text.split("## Not in this sweep")[1].strip().startswith("- Replications: needs")
+    assert text.split("## Not in this sweep")[1].strip().count("\n- ") == 0
     # the curve over alpha leaves out the T=4, beta, t2 and regions variants of the sweep
     alpha = text.split("## Mismatch against")[1].split("##")[0]
     assert alpha.count("| rhc |") == 2 and "| rhc | 1 |" in alpha
     # T=4: 22 and 24 km evenly over two hours: 11 and 12 km in each
     hours = text.split("## Idle distance by hour")[1].split("Totals")[0]
-    assert "| 01:00 | 30.8 ± 0.4 (2) | 15.8 ± 0.4 (2) | 11.5 ± 0.7 (2) |" in hours
-    assert "| rhc-robust vs rhc | 25.0 ± 0.0 (2) | -9.5 ± 0.2 (2) |" in text
+    # n = 2: half-width 12.706 |x_1 - x_2| / 2 (30.5 and 31 km, 15.5 and 16, 11 and 12)
+    assert "| 01:00 | 30.8 ± 3.2 (2) | 15.8 ± 3.2 (2) | 11.5 ± 6.4 (2) |" in hours
+    # idle km reductions 1 - 34/31 and 1 - 35/32: -9.68 and -9.38 %
+    assert "| rhc-robust vs rhc | 25.0 ± 0.0 (2) | -9.5 ± 1.9 (2) |" in text
     assert "s/d error on 20-min windows" in text
 
 
