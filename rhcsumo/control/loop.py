@@ -224,7 +224,8 @@ class Controller:
             self.sim.running_vehicles(),
             self.sim.teleports,
             self.schedule.in_service_traces(now) if self.schedule is not None else None,
-            slot=self._slot,
+            # the tick at the window's end lies after its last slot
+            slot=self._slot if now < self.clock.slot_start_s(self._slot + 1) - _EPS else -1,
             since_plan_s=now - self._plan_s,
             vacant_by_region=vacant_now,
             under_way=int(self.repositions.active.sum()),

@@ -299,3 +299,12 @@ def test_a_taxi_that_stays_in_its_region_is_not_charged_a_distance():
     assert step["J_D_km"] == pytest.approx(0.0, abs=1e-6)
     assert step["J_D_km_rounded"] == pytest.approx(0.0, abs=1e-6)
     assert step["rounding_loss"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_the_tick_at_the_windows_end_belongs_to_no_slot():
+    d = Scripted(_context(["a"], ["e0"]))
+    _, _, tables = _run(d, ["a"], ["e0"], _requests([]), end_s=600.0)
+    steps = tables["steps"].set_index("time_s")
+    assert steps.loc[570.0, "slot"] == 1 and steps.loc[570.0, "since_plan_s"] == 270.0
+    assert steps.loc[600.0, "slot"] == -1  # [300, 600) is the last slot
+    assert tables["slots"]["slot"].max() == 1
