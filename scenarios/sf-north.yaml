@@ -51,6 +51,7 @@ dispatchers:
   - kind: rhc
   - kind: rhc-no-realtime
   - kind: rhc-oracle
-  - kind: rhc-robust
+  # rhc-robust is in sf-north-event.yaml and study-robust.yaml (an event day): on an ordinary
+  # evening its orders equal rhc's, and leaving it out keeps make run within 10 minutes
 output:
   folder: ../results

@@ -94,6 +94,21 @@ def _run(
     return sim, recorder, recorder.tables(PARTITION.n, 300.0)
 
 
+def _forecast(requests_per_hour: list[float]) -> Forecast:
+    """Hourly demand per region all day, half of it for the occupied taxis, taxis that stay."""
+    n = len(requests_per_hour)
+    r_hat = np.tile(requests_per_hour, (24, 1))
+    return Forecast(
+        r_hat=r_hat,
+        r_lo=r_hat,
+        r_hi=r_hat,
+        pd=np.full((24, n), 1.0 / n),
+        C=np.broadcast_to(np.eye(n), (288, n, n)).copy(),
+        slot_s=3600,
+        mobility_slot_s=300,
+    )
+
+
 class Scripted(BaseDispatcher):
     """Gives the orders of a script: {time: (repositions, assignments by request id)}."""
 
@@ -223,17 +238,7 @@ def test_an_assigned_request_waiting_too_long_is_abandoned_and_its_taxi_released
 
 
 def test_rhc_orders_go_to_each_taxis_own_station_and_arrive():
-    n = 2
-    r_hat = np.tile([0.0, 12.0], (24, 1))  # all demand in the east
-    forecast = Forecast(
-        r_hat=r_hat,
-        r_lo=r_hat,
-        r_hi=r_hat,
-        pd=np.tile([0.5, 0.5], (24, 1)),
-        C=np.broadcast_to(np.eye(n), (288, n, n)).copy(),
-        slot_s=3600,
-        mobility_slot_s=300,
-    )
+    forecast = _forecast([0.0, 12.0])  # all demand in the east
     taxis, starts = ["a", "b", "c"], ["e0", "e1", "e2"]
     context = _context(taxis, starts, forecast)
     d = RhcDispatcher(context, RhcDispatcherConfig(kind="rhc", alpha_m=5000))
@@ -279,17 +284,7 @@ def test_rhc_orders_go_to_each_taxis_own_station_and_arrive():
 
 def test_a_taxi_that_stays_in_its_region_is_not_charged_a_distance():
     # all demand in the west, where the taxis are: staying costs nothing, so nothing is sent
-    n = 2
-    r_hat = np.tile([12.0, 0.0], (24, 1))
-    forecast = Forecast(
-        r_hat=r_hat,
-        r_lo=r_hat,
-        r_hi=r_hat,
-        pd=np.tile([0.5, 0.5], (24, 1)),
-        C=np.broadcast_to(np.eye(n), (288, n, n)).copy(),
-        slot_s=3600,
-        mobility_slot_s=300,
-    )
+    forecast = _forecast([12.0, 0.0])
     taxis, starts = ["a", "b"], ["e0", "e3"]
     d = RhcDispatcher(_context(taxis, starts, forecast), RhcDispatcherConfig(kind="rhc"))
     _, _, tables = _run(d, taxis, starts, _requests([]), end_s=300.0, forecast=forecast)
