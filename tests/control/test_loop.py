@@ -194,6 +194,7 @@ def test_a_taxi_under_way_is_not_matched_until_it_reaches_its_station():
     steps = tables["steps"].set_index("time_s")
     assert steps.loc[60.0, "under_way"] == 1 and steps.loc[150.0, "under_way"] == 0
 
+
 def test_orders_the_simulator_refuses_are_counted():
     context = _context(["a", "b", "late"], ["e0", "e1", "e2"])
     d = Scripted(

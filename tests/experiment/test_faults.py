@@ -35,18 +35,23 @@ def _run(tmp_path: Path, text: str, *args: str) -> tuple[subprocess.CompletedPro
 # ----------------------------------------------------------------------------- the solver
 
 
-def test_an_infeasible_lp_falls_back_every_step_and_the_run_completes(tmp_path: Path):
-    # alpha of 1 m: no taxi can reach any station, not even its own region's
+def test_an_alpha_too_short_for_any_move_keeps_every_taxi_and_the_run_completes(tmp_path: Path):
+    # alpha of 1 m: a taxi can reach no other region's station (unless one lies within 1 m of
+    # it, at a border); staying costs nothing (its station in its own region is where it is),
+    # so the LP is feasible; its relaxed X^1 keeps every taxi within alpha (the paper's rounding
+    # may still send one farther: a mix of stations on opposite sides is 0 m from the taxi)
     done, folder = _run(tmp_path, GRID_RHC.replace("alpha_m: 3000", "alpha_m: 1"))
     assert done.returncode == 0, done.stderr
+    log = (folder / "rhc" / "run.log").read_text()
+    assert "shorter than any move between region stations" in log
     s = json.loads((folder / "rhc" / "summary.json").read_text())
     assert s["status"] == "completed" and s["rhc_steps"] >= 4
-    assert s["rhc_failed_infeasible"] == s["rhc_failed"] == s["rhc_steps"] - s["rhc_skipped"]
-    assert s["rhc_failed_numerical"] == 0 and s["rhc_solved"] == 0
+    assert s["rhc_failed"] == 0 and s["rhc_solved"] == s["rhc_steps"] - s["rhc_skipped"]
+    assert s["rhc_moved_total"] <= 2 and s["repositions_ordered"] == s["rhc_moved_total"]
     assert s["vacant_km"] < 1.0 and s["requests_served"] > 0  # matching went on
     steps = pd.read_parquet(folder / "rhc" / "rhc_steps.parquet")
-    assert steps["status"].str.startswith("failed: ").all()
-    assert steps["status"].str.contains("infeasible").all()
+    solved = steps[steps["status"] == "solved"]
+    assert (solved["J_D1_km"] <= solved["N"] * 0.001 + 1e-6).all()  # relaxed: each <= alpha
 
 
 def test_a_numerical_failure_falls_back_and_is_counted(tmp_path: Path):

@@ -23,7 +23,7 @@ from rhcsumo.control.rhc.bookkeeping import (
 )
 from rhcsumo.control.rhc.dispatcher import RhcDispatcher
 from rhcsumo.demand.forecast import Forecast
-from rhcsumo.errors import SolveError
+from rhcsumo.errors import InfeasibleError, SolveError
 from rhcsumo.network.regions import GridPartition
 from rhcsumo.sim.states import TaxiState
 from rhcsumo.sim.types import FleetSnapshot
@@ -177,6 +177,21 @@ def test_a_failed_solve_keeps_orders_and_is_counted(monkeypatch):
     repositions = d.plan(30.0, _fleet([0, 0], [[250, 500], [260, 500]]))
     assert repositions == [] and d.counts["failed"] == 1
     assert d.summary()["rhc_failed"] == 1 and d.rows[0]["status"].startswith("failed")
+
+
+def test_an_infeasible_step_keeps_orders_and_is_counted_as_infeasible(monkeypatch):
+    # with every taxi in a region the LP is always feasible (staying costs nothing), so the
+    # solver's proof of infeasibility is forced here
+    d = _dispatcher()
+
+    def infeasible(*args, **kwargs):
+        raise InfeasibleError("forced infeasibility for the test")
+
+    monkeypatch.setattr(d.optimizer, "solve", infeasible)
+    assert d.plan(30.0, _fleet([0, 0], [[250, 500], [260, 500]])) == []
+    summary = d.summary()
+    assert summary["rhc_failed"] == summary["rhc_failed_infeasible"] == 1
+    assert d.planned_supply.tolist() == [2.0, 0.0]  # the plan's supply: the taxis as they are
 
 
 def test_no_realtime_plans_ignore_positions_read_from_sumo():
