@@ -44,14 +44,13 @@ dispatchers:
   - kind: historical        # what the traces show for the same window and fleet (no SUMO)
   - kind: nearest           # central nearest-taxi matching; vacant taxis park
   - kind: cruise            # vacant taxis cruise at random and take hails within 200 m
-  - kind: sumo-greedy
-    routing_algorithm: CH   # SUMO's greedy dispatch routes every idle taxi to every request
   # the paper's RHC (Algorithm 1) every t2; its knobs: horizon_steps (T, 2), alpha_m (3000),
   # beta_per_km (0.005); see the README
   - kind: rhc
   - kind: rhc-no-realtime
   - kind: rhc-oracle
-  # rhc-robust is in sf-north-event.yaml and study-robust.yaml (an event day): on an ordinary
-  # evening its orders equal rhc's, and leaving it out keeps make run within 10 minutes
+  # To keep make run within 10 minutes, two methods are left to other scenarios: rhc-robust
+  # (sf-north-event.yaml, study-robust.yaml: on an ordinary evening its orders equal rhc's) and
+  # sumo-greedy (SUMO's own dispatch, twice as slow as the others: sf-north-short.yaml runs it)
 output:
   folder: ../results

@@ -114,7 +114,9 @@ def replication_markdown(table: pd.DataFrame, baseline: str | None) -> str:
             column = [_text_cell(table[table["dispatcher"] == label], key) for label in labels]
             lines.append(f"| {name} | " + " | ".join(column) + " |")
         else:
-            column = [interval_cell(*cells[(key, label)], fmt) for label in labels]
+            # a dispatcher with no completed replication (skipped: no traces) has no cell
+            none = (math.nan, math.nan, 0)
+            column = [interval_cell(*cells.get((key, label), none), fmt) for label in labels]
             lines.append(f"| {name} | " + " | ".join(column) + " |")
     lines += _reasons(table)
     others = [label for label in labels if label != baseline]

@@ -237,3 +237,20 @@ def test_the_sweep_report_of_dates_and_seeds(tmp_path: Path):
     names = {p.name for p in report.figures}
     assert "report-replications-idle_per_hour.png" in names
     assert "Replications:" not in text.split("## Not in this sweep")[-1]
+
+
+def test_a_dispatcher_skipped_in_every_replication_has_empty_cells(tmp_path: Path):
+    # without the traces historical is skipped on every date: its column says so, no crash
+    table = run_rows()
+    skipped = table["kind"] == "historical"
+    table.loc[skipped, "status"] = "skipped"
+    table.loc[skipped, "reason"] = "needs the traces"
+    for column in ("idle_km", "requests_total"):
+        table.loc[skipped, column] = math.nan
+    text = replication_markdown(table, "nearest")
+    assert "| status | 2 skipped | 4 completed | 3 completed, 1 failed |" in text
+    assert "| idle km (empty) | - | 107.0 ± 9.9 (4) | 94.7 ± 12.5 (3) |" in text
+    assert "- historical (2 skipped): needs the traces" in text
+    write_folders(tmp_path, table)
+    write_replication_comparison(tmp_path, table, "nearest")
+    assert (tmp_path / "comparison.md").is_file()
