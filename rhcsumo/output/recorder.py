@@ -28,7 +28,6 @@ import pandas as pd
 from rhcsumo.output.metrics import (
     N_TAXI_STATES,
     accumulate_state_distance,
-    requests_per_slot,
     slot_table,
     state_distance_km,
     tick_mismatch,
@@ -223,13 +222,8 @@ class Recorder:
         )
         steps = pd.DataFrame(self.step_rows)
         if len(tick_slot) == len(steps) and len(steps):
-            realised = requests_per_slot(
-                starts,
-                n_regions,
-                requests["time_s"].to_numpy(),
-                requests["origin_region"].to_numpy(),
-                dispatch_period_s,
-            )
+            # the slots' realised requests, as the slot table counted them
+            realised = slots["requests"].to_numpy().reshape(k, n_regions)
             steps["mismatch_realised"] = tick_mismatch(tick_vacant, tick_slot, realised)
             steps["mismatch_predicted"] = tick_mismatch(tick_vacant, tick_slot, predicted)
         taxis = pd.DataFrame(

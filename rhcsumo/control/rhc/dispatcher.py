@@ -211,7 +211,7 @@ class RhcDispatcher(BaseDispatcher):
             status="solved",
             moved=int(move.size),
             sent_km=float(sent),
-            predicted_supply=np.bincount(target, minlength=n).tolist(),
+            predicted_supply=planned.astype(int).tolist(),
         )
         self.rows.append(row)
         return orders
