@@ -173,7 +173,7 @@ def test_a_failed_solve_keeps_orders_and_is_counted(monkeypatch):
     def fail(*args, **kwargs):
         raise SolveError("forced failure for the test")
 
-    monkeypatch.setattr(d.optimizer, "solve", fail)
+    monkeypatch.setattr(d.planner.optimizer, "solve", fail)
     repositions = d.plan(30.0, _fleet([0, 0], [[250, 500], [260, 500]]))
     assert repositions == [] and d.counts["failed"] == 1
     assert d.summary()["rhc_failed"] == 1 and d.rows[0]["status"].startswith("failed")
@@ -187,7 +187,7 @@ def test_an_infeasible_step_keeps_orders_and_is_counted_as_infeasible(monkeypatc
     def infeasible(*args, **kwargs):
         raise InfeasibleError("forced infeasibility for the test")
 
-    monkeypatch.setattr(d.optimizer, "solve", infeasible)
+    monkeypatch.setattr(d.planner.optimizer, "solve", infeasible)
     assert d.plan(30.0, _fleet([0, 0], [[250, 500], [260, 500]])) == []
     summary = d.summary()
     assert summary["rhc_failed"] == summary["rhc_failed_infeasible"] == 1
