@@ -1,4 +1,5 @@
-"""Command line: ``python -m rhcsumo run|validate|sweep|report|learn-demand|solve|build-network``.
+"""Command line: ``python -m rhcsumo COMMAND`` (run, validate, sweep, replay, report, learn-demand,
+solve, build-network).
 
 User errors print one line and exit with status 2; ``--debug`` shows the traceback instead.
 """
@@ -94,11 +95,38 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--no-progress", action="store_true", help="do not show progress bars")
 
     report = commands.add_parser(
-        "report", help="write report.md and report-*.png from a sweep's results folder"
+        "report",
+        help="write report.md and report-*.png from a sweep's results folder, or paper.md from "
+        "replay results folders",
     )
     report.add_argument(
-        "results", metavar="RESULTS_DIR", help="a sweep's results folder (with results.parquet)"
+        "results",
+        metavar="RESULTS_DIR",
+        nargs="+",
+        help="a sweep's results folder (with results.parquet), or one or more replay folders",
     )
+    report.add_argument(
+        "--road",
+        metavar="DIR",
+        help="with replay folders: a SUMO run's replications folder for the road column",
+    )
+
+    replay = commands.add_parser(
+        "replay",
+        help="the paper's own evaluation: a trace-driven replay without SUMO (a replay "
+        "scenario, or a sweep over one)",
+    )
+    replay.add_argument("scenario", help="replay scenario or sweep file (YAML)")
+    replay.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a value of the scenario (of a sweep's base), e.g. replay.dates=[2008-05-20]",
+    )
+    replay.add_argument("--jobs", "-j", type=int, default=2, help="days replayed at once (2)")
+    replay.add_argument("--no-progress", action="store_true", help="do not show progress bars")
 
     learn = commands.add_parser(
         "learn-demand",
@@ -276,10 +304,38 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0 if failed == 0 else 1
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from rhcsumo.replay.batch import run_replay
+
+    if args.jobs < 1:
+        raise RhcsumoError(f"--jobs must be at least 1 (got {args.jobs})")
+    root = run_replay(args.scenario, args.overrides, args.jobs, progress=not args.no_progress)
+    print((root / "comparison.md").read_text(encoding="utf-8"))
+    print((root / "paper.md").read_text(encoding="utf-8"))
+    print(f"results: {root} (results.parquet, comparison.md, paper.md)")
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
+    from rhcsumo.replay.paper import combined_results, is_replay_folder, road_table, write_paper
     from rhcsumo.report.sweep_report import write_report
 
-    report = write_report(args.results)
+    folders = [Path(f) for f in args.results]
+    replays = [f for f in folders if is_replay_folder(f)]
+    if replays:
+        if len(replays) != len(folders):
+            others = ", ".join(str(f) for f in folders if f not in replays)
+            raise RhcsumoError(f"report: not replay results folders: {others}")
+        if args.road is not None and not Path(args.road).exists():
+            raise RhcsumoError(f"report --road: no such file or folder: {args.road}")
+        road = road_table(Path(args.road)) if args.road else None
+        path = write_paper(replays[-1], combined_results(replays), None, road)
+        print(path.read_text(encoding="utf-8"))
+        print(f"report: {path}")
+        return 0
+    if len(folders) > 1 or args.road:
+        raise RhcsumoError("report: one sweep results folder (several only for replay results)")
+    report = write_report(folders[0])
     if report.replications is not None:
         print(report.replications + "\n")
     print(f"report: {report.path}")
@@ -385,6 +441,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "learn-demand": _cmd_learn_demand,
         "sweep": _cmd_sweep,
         "report": _cmd_report,
+        "replay": _cmd_replay,
         "solve": _cmd_solve,
         "build-network": _cmd_build_network,
     }

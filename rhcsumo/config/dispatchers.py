@@ -92,6 +92,10 @@ class RhcDispatcherConfig(_Strict):
     solver: Literal["clarabel", "highs"] = "clarabel"
     match_across_regions: bool = True
     time_budget_s: float | None = Field(None, gt=0)
+    # the trace replay's knobs (it plans in degrees of longitude and latitude, as the paper);
+    # a SUMO run refuses them
+    alpha_deg: float | None = Field(None, gt=0, exclude_if=lambda v: v is None)
+    beta_per_deg: float | None = Field(None, ge=0, exclude_if=lambda v: v is None)
 
 
 class HistoricalDispatcherConfig(_Strict):

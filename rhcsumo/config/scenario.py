@@ -121,6 +121,13 @@ class Scenario(HistoryScenario):
             )
         self._check_clocks()
         for d in self.dispatchers:
+            degrees = [k for k in ("alpha_deg", "beta_per_deg") if getattr(d, k, None) is not None]
+            if degrees:
+                raise ValueError(
+                    f"dispatcher {dispatcher_label(d)}: {', '.join(degrees)} are the trace "
+                    "replay's (python -m rhcsumo replay), which plans in degrees; a road run "
+                    "plans in metres: use alpha_m and beta_per_km"
+                )
             budget = getattr(d, "time_budget_s", None)
             if budget is not None and budget > self.dispatch.period_s:
                 raise ValueError(

@@ -138,7 +138,12 @@ class RhcPlanner:
         inside = np.flatnonzero(region_now >= 0)
         W[inside, region_now[inside]] = P0[inside]
         nothing = StepPlan(None, region_now, np.zeros(0, np.int64), W)
-        if taxis.size == 0 or np.any(r_steps.sum(axis=1) <= 0):
+        # A taxi farther than alpha from every station of its own (a position outside every
+        # region, or believed there without real-time data) cannot take part: it would make the
+        # LP infeasible. It stays, counted in the row.
+        reach = np.abs(W - P0[:, None, :]).sum(axis=2).min(axis=1) <= self.alpha + 1e-12
+        row["beyond_alpha"] = int((~reach).sum())
+        if taxis.size == 0 or not reach.any() or np.any(r_steps.sum(axis=1) <= 0):
             self.counts["skipped"] += 1
             self.rows.append({**row, "status": "skipped: no vacant taxi or no predicted demand"})
             return nothing
@@ -150,7 +155,13 @@ class RhcPlanner:
         started = time.perf_counter()
         try:
             instance = make_instance(
-                P0, W, r_steps, C_steps, np.full(T, self.alpha), np.full(T, self.beta), **robust
+                P0[reach],
+                W[reach],
+                r_steps,
+                C_steps,
+                np.full(T, self.alpha),
+                np.full(T, self.beta),
+                **robust,
             )
             solution = self.optimizer.solve(
                 instance, label=f"{self.label} at t={now_s:g}", time_limit_s=self.budget_s
@@ -184,14 +195,15 @@ class RhcPlanner:
                 row, "slow", now_s, f"took {wall:.2f} s > {self.budget_s:g} s", nothing
             )
         self.counts["solved"] += 1
-        target = np.argmax(solution.X1_rounded, axis=1)
-        planned = np.bincount(target, minlength=n).astype(float)
+        target = region_now.copy()
+        target[reach] = np.argmax(solution.X1_rounded, axis=1)
+        planned = np.bincount(target[target >= 0], minlength=n).astype(float)
         self.planned_supply = planned
         row.update(_step_one(instance, solution, u, s))
         if not self.realtime:  # the plan's expected end positions replace GPS for the next step
             C1 = self.C[h2 % self.C.shape[0]]
-            self.believed_xy[taxis] = expected_positions(solution.X1_rounded, C1, W)
-        move = np.flatnonzero(target != region_now)
+            self.believed_xy[taxis[reach]] = expected_positions(solution.X1_rounded, C1, W[reach])
+        move = np.flatnonzero(reach & (target != region_now))
         sent = np.abs(W[move, target[move]] - P0[move]).sum() * s if move.size else 0.0
         row.update(
             {

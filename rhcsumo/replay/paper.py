@@ -1,0 +1,333 @@
+"""The paper's claims beside this replay's figures and the road's (``paper.md``; pure over the
+results tables).
+
+The claims are found by the methods' names in the replay results (the ``scenarios/paper*.yaml``
+files name them so): ``historical``, ``rhc``, ``rhc-no-realtime``, ``rhc-oracle`` (method
+comparison); ``rhc-beta-0/2/10`` (the beta table); ``rhc-alpha-*``; ``rhc-T2/4/8``; a sweep over
+``dispatch.period_s`` (t2) or ``regions.grid``; ``rhc-robust`` (the event day). The road column
+reads a SUMO ``replications.parquet`` (``--road``) for the same methods where it has them.
+
+**Aggregation.** The paper's beta table has an s/d error of 2.664 without dispatch, above the
+per-step maximum of 2, and idle distances of a few degrees. :func:`readings` computes the traces'
+own record (``historical``, which does not depend on any controller) under each candidate
+reading; the one nearest the paper's figure is used for the beta table's absolute values.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from rhcsumo.replay.report import change_text, paired_change
+from rhcsumo.report.intervals import mean_interval
+
+PAPER_SD_NO_DISPATCH = 2.664
+PAPER_IDLE_NO_DISPATCH = 4.519
+BETA_TABLE = {  # beta: (s/d error, idle distance, total cost)
+    0: (0.645, 3.056, 0.645),
+    2: (1.998, 1.718, 5.434),
+    10: (2.049, 1.096, 13.009),
+}
+
+
+def readings(results: pd.DataFrame, t2_s: float = 600.0, T: int = 2) -> pd.DataFrame:
+    """The traces' own s/d error and idle distance (weekday means) under each reading, beside
+    the paper's "without dispatch" column."""
+    h = results[results["dispatcher"] == "historical"]
+    sd = float(h["mismatch_plan_mean"].mean())
+    per_slot = float(h["idle_deg_per_slot"].mean())
+    per_hour = float(h["idle_deg_per_hour"].mean())
+    steps_per_hour = 3600.0 / t2_s
+    taxis = float(h["taxis"].mean())
+    rows = [
+        ("s/d", "per t2 step", sd),
+        ("s/d", f"sum over the horizon (T = {T} steps)", T * sd),
+        ("s/d", f"sum over an hour ({steps_per_hour:g} steps of t2)", steps_per_hour * sd),
+        ("idle", "city-wide per t2 slot [deg]", per_slot),
+        ("idle", "city-wide per hour [deg]", per_hour),
+        ("idle", "per taxi per day [deg]", float(h["idle_deg"].mean()) / taxis),
+        ("idle", "per taxi per hour [deg]", per_hour / taxis),
+    ]
+    frame = pd.DataFrame(rows, columns=["quantity", "reading", "traces"])
+    frame["paper"] = np.where(
+        frame["quantity"] == "s/d", PAPER_SD_NO_DISPATCH, PAPER_IDLE_NO_DISPATCH
+    )
+    frame["ratio"] = frame["traces"] / frame["paper"]
+    return frame
+
+
+def chosen(frame: pd.DataFrame, quantity: str) -> pd.Series:
+    """The reading whose figure is nearest the paper's (smallest |log ratio|)."""
+    rows = frame[frame["quantity"] == quantity]
+    return rows.iloc[int(np.argmin(np.abs(np.log(rows["ratio"].to_numpy()))))]
+
+
+def _group(results: pd.DataFrame, labels: list[str]) -> pd.DataFrame | None:
+    """The first (source, variant) whose methods include every label."""
+    for _, rows in results.groupby(["source", "variant"], sort=True):
+        if set(labels) <= set(rows["dispatcher"]):
+            return rows
+    return None
+
+
+def _pct(rows, label, metric, against="historical") -> str:
+    return change_text(paired_change(rows, label, metric, against)) if rows is not None else "-"
+
+
+def _mean(rows, label, metric, digits=3, scale=1.0) -> str:
+    if rows is None:
+        return "-"
+    m, h, n = mean_interval(rows.loc[rows["dispatcher"] == label, metric] * scale)
+    if n == 0:
+        return "-"
+    return f"{m:.{digits}f}" + ("" if math.isnan(h) else f" ± {h:.{digits}f}")
+
+
+def _road(road: pd.DataFrame | None, label: str, metric: str) -> str:
+    if road is None or label not in set(road["dispatcher"]):
+        return "-"
+    return change_text(paired_change(road, label, metric))
+
+
+def road_table(path: Path | None) -> pd.DataFrame | None:
+    """A SUMO replications table (``replications.parquet`` or a folder holding it), or None;
+    ``mismatch_plan`` is its plan-versus-forecast mismatch."""
+    if path is None:
+        return None
+    path = Path(path)
+    table = pd.read_parquet(path / "replications.parquet" if path.is_dir() else path)
+    for name in ("mismatch_plan_predicted_mean", "mismatch_plan_predicted", "mismatch_mean"):
+        if name in table:
+            table = table.assign(mismatch_plan=table[name])
+            break
+    return table
+
+
+def claims(results: pd.DataFrame, road: pd.DataFrame | None = None) -> list[tuple[str, ...]]:
+    """(claim, paper, replay, road) rows for every claim the results hold."""
+    rows: list[tuple[str, ...]] = []
+    m = _group(results, ["historical", "rhc"])
+    for label, paper in (("rhc", "-52%"), ("rhc-no-realtime", "-17.6%"), ("rhc-oracle", "-68%")):
+        rows.append(
+            (
+                f"idle distance, {label} against no dispatch",
+                paper,
+                _pct(m, label, "idle_deg"),
+                _road(road, label, "idle_km"),
+            )
+        )
+    rows.append(
+        (
+            "s/d error of the plan, rhc against no dispatch",
+            "-45%",
+            _pct(m, "rhc", "mismatch_plan_mean"),
+            _road(road, "rhc", "mismatch_plan"),
+        )
+    )
+    rows.append(
+        (
+            "s/d error realised, rhc against no dispatch",
+            "(not reported)",
+            _pct(m, "rhc", "mismatch_realised_mean"),
+            "-",
+        )
+    )
+    rows.append(
+        (
+            "idle distance, nearest (no rebalancing in the replay) against the traces",
+            "-",
+            _pct(m, "nearest", "idle_deg"),
+            _road(road, "nearest", "idle_km"),
+        )
+    )
+    e = _group(results, ["historical", "rhc", "rhc-robust"])
+    rows += [
+        (
+            "event day: s/d, rhc-robust against rhc",
+            "-25%",
+            _pct(e, "rhc-robust", "mismatch_plan_mean", "rhc"),
+            "-",
+        ),
+        (
+            "event day: s/d, rhc-robust against no dispatch",
+            "-46%",
+            _pct(e, "rhc-robust", "mismatch_plan_mean"),
+            "-",
+        ),
+        (
+            "event day: s/d, rhc against no dispatch",
+            "-28%",
+            _pct(e, "rhc", "mismatch_plan_mean"),
+            "-",
+        ),
+    ]
+    return rows
+
+
+def beta_rows(results: pd.DataFrame, reading: pd.DataFrame) -> list[tuple[str, ...]]:
+    """The beta table in the chosen readings: s/d, idle and s/d + beta idle per beta."""
+    b = _group(results, ["historical", "rhc-beta-0", "rhc-beta-2", "rhc-beta-10"])
+    if b is None:
+        return []
+    sd_read, idle_read = chosen(reading, "s/d"), chosen(reading, "idle")
+    sd_factor = sd_read["traces"] / reading.iloc[0]["traces"]  # per step -> the reading
+    idle_col = {
+        "city-wide per t2 slot [deg]": "idle_deg_per_slot",
+        "city-wide per hour [deg]": "idle_deg_per_hour",
+    }.get(idle_read["reading"], "idle_deg_per_slot")
+    out = []
+    for beta, (p_sd, p_idle, p_cost) in BETA_TABLE.items():
+        label = f"rhc-beta-{beta}"
+        sd = b.loc[b["dispatcher"] == label, "mismatch_plan_mean"] * sd_factor
+        idle = b.loc[b["dispatcher"] == label, idle_col]
+        cost = sd.to_numpy() + beta * idle.to_numpy()
+        out.append(
+            (
+                f"beta {beta}",
+                f"{p_sd} / {p_idle} / {p_cost}",
+                f"{_fmt(sd)} / {_fmt(idle)} / {_fmt(cost)}",
+            )
+        )
+    h = b[b["dispatcher"] == "historical"]
+    sd = h["mismatch_plan_mean"] * sd_factor
+    idle = h[idle_col]
+    out.append(
+        (
+            "without dispatch (cost at beta 10)",
+            "2.664 / 4.519 / 47.854",
+            f"{_fmt(sd)} / {_fmt(idle)} / {_fmt(sd.to_numpy() + 10 * idle.to_numpy())}",
+        )
+    )
+    return out
+
+
+def _fmt(values) -> str:
+    m, h, n = mean_interval(values)
+    return "-" if n == 0 else f"{m:.3f}" + ("" if math.isnan(h) else f" ± {h:.3f}")
+
+
+def trend_rows(results: pd.DataFrame) -> list[tuple[str, str, str]]:
+    """T, t2, alpha and regions: the rhc's idle distance and s/d per value."""
+    out = []
+    t = _group(results, ["rhc-T2", "rhc-T4", "rhc-T8"])
+    if t is not None:
+        cells = ", ".join(f"T={k}: {_mean(t, f'rhc-T{k}', 'idle_deg_per_slot')}" for k in (2, 4, 8))
+        out.append(("T = 4 better than 2, 8 worst (idle deg per slot)", "T4 < T2 < T8", cells))
+    alphas = sorted(
+        {d for d in results["dispatcher"] if d.startswith("rhc-alpha-")},
+        key=lambda d: float(d.removeprefix("rhc-alpha-")),
+    )
+    a = _group(results, alphas) if alphas else None
+    if a is not None:
+        cells = ", ".join(
+            f"{d.removeprefix('rhc-')}: {_mean(a, d, 'mismatch_plan_mean')}" for d in alphas
+        )
+        out.append(("s/d falls as alpha grows (plan, per step)", "falling", cells))
+    for column, claim, paper in (
+        (
+            "dispatch.period_s",
+            "smaller t2 better until 1 minute (idle deg per slot of 10 min)",
+            "t2=1 min no better than 10",
+        ),
+        (
+            "regions.grid",
+            "idle falls with more regions, then flat (idle deg per slot)",
+            "falling, then flat",
+        ),
+    ):
+        if column not in results:
+            continue
+        sub = results[results[column].notna() & (results["dispatcher"] == "rhc")]
+        if sub.empty:
+            continue
+        cells = []
+        for value, rows in sub.groupby(column, sort=False):
+            per_10min = rows["idle_deg_per_hour"] / 6.0
+            cells.append(f"{value}: {_fmt(per_10min)}")
+        out.append((claim, paper, ", ".join(cells)))
+    return out
+
+
+def write_paper(
+    root: Path, results: pd.DataFrame, cv: dict[str, Any] | None = None, road=None
+) -> Path:
+    """``paper.md`` in ``root``: the readings, the claims, the beta table and the trends."""
+    results = results.copy()
+    if "source" not in results:
+        results["source"] = root.name
+    lines = ["# The paper's claims: paper, this replay, the road", ""]
+    if (results["dispatcher"] == "historical").any():
+        reading = readings(results)
+        lines += [
+            "## Aggregation of the paper's s/d error and idle distance",
+            "",
+            "The traces' own record (no controller involved) under each reading:",
+            "",
+            "| quantity | reading | traces | paper (no dispatch) | ratio |",
+            "|---|---|---:|---:|---:|",
+        ]
+        for r in reading.itertuples(index=False):
+            lines.append(
+                f"| {r.quantity} | {r.reading} | {r.traces:.3f} | {r.paper} | {r.ratio:.2f} |"
+            )
+        lines += [
+            "",
+            f"Chosen: s/d {chosen(reading, 's/d')['reading']}; idle "
+            f"{chosen(reading, 'idle')['reading']} (the nearest to the paper).",
+            "",
+        ]
+        beta = beta_rows(results, reading)
+        if beta:
+            lines += [
+                "## The beta table (s/d / idle / total)",
+                "",
+                "| beta | paper | replay |",
+                "|---|---|---|",
+            ]
+            lines += [f"| {a} | {b} | {c} |" for a, b, c in beta]
+            lines.append("")
+    lines += [
+        "## Claims (replay: mean ± 95 % interval over the days, paired by day)",
+        "",
+        "| claim | paper | replay | road (SUMO) |",
+        "|---|---:|---:|---:|",
+    ]
+    lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in claims(results, road)]
+    trends = trend_rows(results)
+    if trends:
+        lines += ["", "## Parameters", "", "| claim | paper | replay |", "|---|---|---|"]
+        lines += [f"| {a} | {b} | {c} |" for a, b, c in trends]
+    if cv:
+        lines += [
+            "",
+            "## Cross-validation error of C",
+            "",
+            "| variant | paper | replay |",
+            "|---|---:|---:|",
+        ]
+        lines += [f"| {k} | 34.8% | {v} |" for k, v in cv.items() if v is not None]
+    path = root / "paper.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def combined_results(folders: list[Path]) -> pd.DataFrame:
+    """The results of several replay folders, each tagged with its ``source``."""
+    frames = []
+    for folder in folders:
+        frame = pd.read_parquet(Path(folder) / "results.parquet")
+        frame["source"] = Path(folder).parent.name + "/" + Path(folder).name
+        frames.append(frame)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def is_replay_folder(folder: Path) -> bool:
+    folder = Path(folder)
+    if not (folder / "results.parquet").is_file() or not (folder / "timing.json").is_file():
+        return False
+    return "day_runs" in json.loads((folder / "timing.json").read_text(encoding="utf-8"))
