@@ -95,9 +95,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--no-progress", action="store_true", help="do not show progress bars")
 
     report = commands.add_parser(
-        "report",
-        help="write report.md and report-*.png from a sweep's results folder, or paper.md from "
-        "replay results folders",
+        "report", help="report.md and figures of a sweep, or paper.md of replay folders"
     )
     report.add_argument(
         "results",
@@ -105,26 +103,13 @@ def _parser() -> argparse.ArgumentParser:
         nargs="+",
         help="a sweep's results folder (with results.parquet), or one or more replay folders",
     )
-    report.add_argument(
-        "--road",
-        metavar="DIR",
-        help="with replay folders: a SUMO run's replications folder for the road column",
-    )
+    report.add_argument("--road", metavar="DIR", help="replay folders: SUMO replications")
 
     replay = commands.add_parser(
         "replay",
-        help="the paper's own evaluation: a trace-driven replay without SUMO (a replay "
-        "scenario, or a sweep over one)",
+        help="the paper's own evaluation: a trace-driven replay without SUMO",
     )
-    replay.add_argument("scenario", help="replay scenario or sweep file (YAML)")
-    replay.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a value of the scenario (of a sweep's base), e.g. replay.dates=[2008-05-20]",
-    )
+    _scenario_arguments(replay)  # a replay scenario, or a sweep over one
     replay.add_argument("--jobs", "-j", type=int, default=2, help="days replayed at once (2)")
     replay.add_argument("--no-progress", action="store_true", help="do not show progress bars")
 
@@ -305,31 +290,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from rhcsumo.replay.batch import run_replay
+    from rhcsumo.replay.batch import replay_command
 
-    if args.jobs < 1:
-        raise RhcsumoError(f"--jobs must be at least 1 (got {args.jobs})")
-    root = run_replay(args.scenario, args.overrides, args.jobs, progress=not args.no_progress)
-    print((root / "comparison.md").read_text(encoding="utf-8"))
-    print((root / "paper.md").read_text(encoding="utf-8"))
-    print(f"results: {root} (results.parquet, comparison.md, paper.md)")
-    return 0
+    return replay_command(args.scenario, args.overrides, args.jobs, not args.no_progress)
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from rhcsumo.replay.paper import combined_results, is_replay_folder, road_table, write_paper
+    from rhcsumo.replay.paper import is_replay_folder, report_replays
     from rhcsumo.report.sweep_report import write_report
 
     folders = [Path(f) for f in args.results]
-    replays = [f for f in folders if is_replay_folder(f)]
-    if replays:
-        if len(replays) != len(folders):
-            others = ", ".join(str(f) for f in folders if f not in replays)
-            raise RhcsumoError(f"report: not replay results folders: {others}")
-        if args.road is not None and not Path(args.road).exists():
-            raise RhcsumoError(f"report --road: no such file or folder: {args.road}")
-        road = road_table(Path(args.road)) if args.road else None
-        path = write_paper(replays[-1], combined_results(replays), None, road)
+    if any(is_replay_folder(f) for f in folders):
+        path = report_replays(folders, Path(args.road) if args.road else None)
         print(path.read_text(encoding="utf-8"))
         print(f"report: {path}")
         return 0

@@ -22,6 +22,7 @@ RANK = {
     "control": 6,
     "report": 7,
     "experiment": 8,
+    "replay": 8,  # the trace replay: a second plant beside experiment (SUMO runs)
     "cli": 9,
     "__main__": 10,
 }

@@ -82,6 +82,9 @@ class RhcDispatcherConfig(_Strict):
     ``beta_per_km`` the weight of idle distance against the mismatch J_E. ``time_budget_s``
     (default and at most t2) is the wall time a step's solve may take: a solve that needs
     longer is stopped, counted (``rhc_slow``) and its step keeps the previous orders.
+    ``alpha_deg`` and ``beta_per_deg`` are their counterparts in degrees of longitude and
+    latitude, the paper's unit, for the trace replay only (defaults 0.05 and 1; a road run
+    refuses them).
     """
 
     kind: Literal["rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust"]

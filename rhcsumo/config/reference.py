@@ -350,6 +350,27 @@ def render() -> str:
         if doc:
             lines += [doc, ""]
         lines += list(_field_rows(section.model, f"{section.key}."))
+    from rhcsumo.config.replay import ReplayScenario, ReplaySection
+
+    lines += [
+        "",
+        "## A replay scenario",
+        "",
+        "Model: `ReplayScenario` (`rhcsumo.config.replay`), read by `python -m rhcsumo replay` "
+        "(docs/paper-replay.md): the sections of `learn-demand`, `replay` and `dispatchers` "
+        "(`historical`, `nearest` and the four RHC kinds, with `alpha_deg` and `beta_per_deg`; "
+        "`alpha_m` and `beta_per_km` are refused).",
+        "",
+        *_field_rows(ReplayScenario),
+        "",
+        "### `replay`",
+        "",
+        f"Model: `{ReplaySection.__name__}`.",
+        "",
+        _own_doc(ReplaySection),
+        "",
+        *_field_rows(ReplaySection, "replay."),
+    ]
     return "\n".join(lines) + "\n"
 
 

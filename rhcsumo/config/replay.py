@@ -38,7 +38,8 @@ class ReplaySection(_Strict):
     midnight; the whole day by default), the replay's step ``step_s`` (taxis are matched and
     move every step; it divides t2), the taxis' speed ``speed_kmh`` (Manhattan km per hour on
     the ground; 20 is the median speed of the traces' vacant taxis between records while
-    moving) and ``max_wait_s`` (a request no taxi has taken by then is unserved)."""
+    moving), ``max_wait_s`` (a request no taxi has taken by then is unserved) and ``seed``
+    (the RHC's stations, one uniform point per taxi and region, are drawn from it)."""
 
     dates: list[LocalDate] | Literal["weekdays", "weekend"] = "weekdays"
     begin_s: float = Field(0.0, ge=0, le=86_400)

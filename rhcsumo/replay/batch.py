@@ -301,6 +301,19 @@ def _cv_errors(
     return out
 
 
+def replay_command(path: str, overrides, jobs: int, progress: bool) -> int:
+    """``python -m rhcsumo replay``: run, then print the comparison and paper.md."""
+    from rhcsumo.errors import RhcsumoError
+
+    if jobs < 1:
+        raise RhcsumoError(f"--jobs must be at least 1 (got {jobs})")
+    root = run_replay(path, overrides, jobs, progress=progress)
+    print((root / "comparison.md").read_text(encoding="utf-8"))
+    print((root / "paper.md").read_text(encoding="utf-8"))
+    print(f"results: {root} (results.parquet, comparison.md, paper.md)")
+    return 0
+
+
 def _slice(records: pd.DataFrame, date: str, rep: Any, gap_s: float) -> pd.DataFrame:
     """The records a worker needs for the traces' own record of the window."""
     from rhcsumo.demand.replay import local_midnight

@@ -331,3 +331,16 @@ def is_replay_folder(folder: Path) -> bool:
     if not (folder / "results.parquet").is_file() or not (folder / "timing.json").is_file():
         return False
     return "day_runs" in json.loads((folder / "timing.json").read_text(encoding="utf-8"))
+
+
+def report_replays(folders: list[Path], road: Path | None = None) -> Path:
+    """``report`` on replay folders: ``paper.md`` in the last, from all of them (and the road's
+    replications with ``road``)."""
+    from rhcsumo.errors import RhcsumoError
+
+    others = [str(f) for f in folders if not is_replay_folder(f)]
+    if others:
+        raise RhcsumoError(f"report: not replay results folders: {', '.join(others)}")
+    if road is not None and not road.exists():
+        raise RhcsumoError(f"report --road: no such file or folder: {road}")
+    return write_paper(folders[-1], combined_results(folders), None, road_table(road))

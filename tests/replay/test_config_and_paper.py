@@ -45,10 +45,10 @@ def test_bad_replay_scenarios_are_one_line_errors(tmp_path, dispatchers, message
 
 def test_the_replay_clock_and_window_are_checked(tmp_path):
     text = BASE.replace("replay: {dates: [2008-05-20]}", "replay: {step_s: 70}") + "  - {kind: rhc}"
-    with pytest.raises(ConfigError, match="whole number of replay.step_s"):
+    with pytest.raises(ConfigError, match=r"whole number of replay\.step_s"):
         load_replay(_write(tmp_path, text))
     text = BASE.replace("{dates: [2008-05-20]}", "{begin_s: 3600, end_s: 60}") + "  - {kind: rhc}"
-    with pytest.raises(ConfigError, match="must be after replay.begin_s"):
+    with pytest.raises(ConfigError, match=r"must be after replay\.begin_s"):
         load_replay(_write(tmp_path, text))
 
 
@@ -100,7 +100,7 @@ def _results() -> pd.DataFrame:
 
 def test_paired_changes_and_the_readings():
     results = _results()
-    mean, half, n = paired_change(results, "rhc", "idle_deg")
+    mean, _, n = paired_change(results, "rhc", "idle_deg")
     assert n == 2 and mean == pytest.approx(100 * ((3 / 6 - 1) + (3 / 4 - 1)) / 2)
     frame = readings(results)
     per_step = frame[frame["reading"] == "per t2 step"]["traces"].iloc[0]

@@ -98,13 +98,17 @@ class RhcPlanner:
         self.raw_unit = raw_unit
         shortest = shortest_move(self.station_xy)
         if self.alpha < shortest:  # the LP cannot move any taxi between two stations
+            name = f"alpha_{raw_unit}"
             log.warning(
-                "%s: alpha %g %s is shorter than any move between region stations (the shortest "
-                "is %g); RHC will send no taxi; raise alpha",
+                "%s: %s %g %s is shorter than any move between region stations (the shortest "
+                "is %.4g %s); RHC will send no taxi; raise %s",
                 label,
-                self.alpha * self.unit_scale,
-                unit,
-                shortest * self.unit_scale,
+                name,
+                self.alpha,
+                raw_unit,
+                shortest,
+                raw_unit,
+                name,
             )
         self.optimizer = Optimizer(solver)
         self.demand = ForecastDemand(forecast, period_s)
