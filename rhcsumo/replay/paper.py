@@ -95,12 +95,23 @@ def _road(road: pd.DataFrame | None, label: str, metric: str) -> str:
 
 
 def road_table(path: Path | None) -> pd.DataFrame | None:
-    """A SUMO replications table (``replications.parquet`` or a folder holding it), or None;
-    ``mismatch_plan`` is its plan-versus-forecast mismatch."""
+    """A SUMO run's table by date: a replications folder's ``replications.parquet`` or a date
+    sweep's ``results.parquet`` (or the file), or None; ``mismatch_plan`` is its plan against
+    the forecast r^1."""
     if path is None:
         return None
     path = Path(path)
-    table = pd.read_parquet(path / "replications.parquet" if path.is_dir() else path)
+    if path.is_dir():
+        names = ("replications.parquet", "results.parquet")
+        found = [path / n for n in names if (path / n).is_file()]
+        if not found:
+            from rhcsumo.errors import RhcsumoError
+
+            raise RhcsumoError(f"report --road: {path} has no {' or '.join(names)}")
+        path = found[0]
+    table = pd.read_parquet(path)
+    if "date" not in table and "demand.date" in table:  # a sweep's results, by date
+        table = table.assign(date=table["demand.date"].astype(str))
     for name in ("mismatch_plan_predicted_mean", "mismatch_plan_predicted", "mismatch_mean"):
         if name in table:
             table = table.assign(mismatch_plan=table[name])

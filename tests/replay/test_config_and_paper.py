@@ -7,9 +7,9 @@ import pytest
 
 from rhcsumo.cli import main
 from rhcsumo.config.loading import load_scenario
-from rhcsumo.errors import ConfigError
+from rhcsumo.errors import ConfigError, RhcsumoError
 from rhcsumo.replay.batch import load_replay
-from rhcsumo.replay.paper import chosen, readings, write_paper
+from rhcsumo.replay.paper import chosen, readings, road_table, write_paper
 from rhcsumo.replay.report import comparison_markdown, paired_change
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -116,3 +116,23 @@ def test_paper_md_holds_the_claims(tmp_path):
     assert "| idle distance, rhc against no dispatch | -52% | -37.5% ± " in text
     assert "34.8%" in text and "Chosen: s/d sum over an hour" in text
     assert "| s/d error of the plan (per step) | 0.450 ± " in comparison_markdown(results)
+
+
+def test_the_road_column_reads_a_date_sweep(tmp_path):
+    road = pd.DataFrame(
+        {
+            "demand.date": ["2008-05-20"] * 2 + ["2008-05-21"] * 2,
+            "dispatcher": ["historical", "rhc"] * 2,
+            "idle_km": [100.0, 50.0, 100.0, 70.0],
+            "mismatch_plan_predicted": [0.4, 0.2, 0.5, 0.25],
+        }
+    )
+    road.to_parquet(tmp_path / "results.parquet")
+    text = write_paper(tmp_path, _results(), None, road_table(tmp_path)).read_text()
+    # idle -50 % and -30 %: -40 % on average; mismatch -50 % both days
+    assert "| -52% | -37.5% ± " in text and "| -40.0% ± " in text
+    assert "| s/d error of the plan, rhc against no dispatch | -45% |" in text
+    assert "| -50.0% ± 0.0 (n=2) |" in text
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(RhcsumoError, match=r"has no replications\.parquet or results\.parquet"):
+        road_table(tmp_path / "empty")
