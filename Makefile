@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SCENARIO ?= scenarios/sf-north.yaml
 
-.PHONY: run test test-fast docs lint bench bench-rhc bench-memory clean-venv
+.PHONY: run test test-fast docs lint bench bench-rhc bench-memory bench-replay paper clean-venv
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -40,6 +40,24 @@ bench-rhc: $(STAMP)
 # Memory over a whole simulated day on sf-north (about half an hour on 2 cores).
 bench-memory: $(STAMP)
 	$(BIN)/python benchmarks/memory_day.py
+
+# The paper's own evaluation, reproduced (docs/paper-replay.md; needs the traces): the method
+# comparison on every weekday, the parameter sweeps on the week of 2008-05-19, the event day,
+# then paper.md from all of them.
+WEEK := --set 'replay.dates=[2008-05-19,2008-05-20,2008-05-21,2008-05-22,2008-05-23]'
+paper: $(STAMP)
+	$(BIN)/python -m rhcsumo replay scenarios/paper.yaml --no-progress
+	for f in beta alpha horizon regions; do \
+	  $(BIN)/python -m rhcsumo replay scenarios/paper-$$f.yaml $(WEEK) --no-progress; done
+	$(BIN)/python -m rhcsumo replay scenarios/paper-event.yaml --no-progress
+	$(BIN)/python -m rhcsumo replay scenarios/paper-period.yaml --no-progress \
+	  --set 'replay.dates=[2008-05-20,2008-05-21,2008-05-22]'
+	$(BIN)/python -m rhcsumo report $$(for f in paper paper-beta paper-alpha paper-horizon \
+	  paper-regions paper-event paper-period; do ls -d results/$$f/*/ | tail -1; done)
+
+# The trace replay's wall time per simulated day, by method (needs the traces).
+bench-replay: $(STAMP)
+	$(BIN)/python benchmarks/replay_day.py
 
 clean-venv:
 	rm -rf $(VENV)
