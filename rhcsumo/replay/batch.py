@@ -11,7 +11,8 @@ or every variant of a sweep over one (a file with ``base``, ``set`` and ``axes``
 - ``comparison.md``: each method's mean and 95 % interval over the days, and its change
   against ``historical`` (the traces' own record) paired by day;
 - ``paper.md``: the paper's claims beside this replay's figures
-  (:mod:`rhcsumo.replay.paper`).
+  (:mod:`rhcsumo.replay.paper`);
+- per variant ``idle-by-hour.png`` and ``shares.png`` (:mod:`rhcsumo.replay.figures`).
 
 The days of a variant run in parallel (``--jobs``); the traces are read once.
 """
@@ -192,6 +193,7 @@ def run_replay(
     from rhcsumo.demand.learning import build_partition
     from rhcsumo.demand.traces import load_traces
     from rhcsumo.replay.day import replay_day
+    from rhcsumo.replay.figures import write_figures
     from rhcsumo.replay.paper import write_paper
     from rhcsumo.replay.report import comparison_markdown
 
@@ -256,6 +258,7 @@ def run_replay(
                 rows.extend({"variant": vid, **_plain(params), **r} for r in _day_task(task))
                 bar.update()
         bar.close()
+        write_figures(folder)
     results = pd.DataFrame(rows)
     write_parquet(root / "results.parquet", results)
     results.to_csv(root / "results.csv", index=False)

@@ -5,7 +5,8 @@ length the paper's Manhattan distance: in degrees ``|dlon| + |dlat|``, in km wit
 length at San Francisco (:func:`rhcsumo.demand.history.manhattan_km`). Legs are of four kinds:
 ``dispatch`` (to a station the RHC chose), ``pickup`` (to a request in its own region),
 ``pickup_across`` (to a request in another region) and ``return`` (a vacant taxi outside every
-region drives back to the nearest point of the regions' box). A leg cut short (a new order, the
+region drives back to where its last trip began, or without one to the nearest point of the
+regions' box). A leg cut short (a new order, the
 end of the taxi's shift, the window's end) counts the part driven. A pickup leg ends in the
 traced trip: the taxi is occupied for the trip's traced duration and vacant again at its traced
 drop-off. Vacant taxis that are not sent anywhere wait where they are.
@@ -59,6 +60,7 @@ class ReplayPlant:
         self.busy_until = np.full(taxis, np.inf)
         self.busy_to = np.zeros((taxis, 2))
         self.job = np.full(taxis, -1, dtype=np.int64)
+        self.home = np.full((taxis, 2), np.nan)  # the pickup point of the taxi's last trip
         self.legs: list[tuple] = []
         self.pickups: list[tuple[int, int, float]] = []  # (request, taxi, pickup time)
 
@@ -138,6 +140,7 @@ class ReplayPlant:
         self.job[taxi] = request
         self.busy_until[taxi] = trip_s  # the trip's duration until the pickup, then its end
         self.busy_to[taxi] = dest
+        self.home[taxi] = origin
         self._start(taxi, t, origin, LEG_KINDS.index("pickup_across" if across else "pickup"))
 
     def legs_table(self) -> pd.DataFrame:
@@ -203,11 +206,18 @@ class ReplayPlant:
             self.job[taxi] = -1
 
     def _return_if_outside(self, taxi: int, t: float) -> None:
+        """A vacant taxi outside every region drives back to where its last trip began (a cab
+        back from the airport returns to town); without one (it entered service outside), to
+        the nearest point of the box. Not to the box's rim after a trip: that would pile the
+        taxis back from the airport up in the box's southern regions."""
+        if self.region_of(self.pos[taxi][None, :])[0] >= 0:
+            return
+        home = self.home[taxi]
+        if np.isfinite(home).all() and self.region_of(home[None, :])[0] >= 0:
+            self._start(taxi, t, home, LEG_KINDS.index("return"))
+            return
         lon_min, lat_min, lon_max, lat_max = self.box
         lon, lat = self.pos[taxi]
-        inside = self.region_of(self.pos[taxi][None, :])[0] >= 0
-        if inside:
-            return
         back = (min(max(lon, lon_min), lon_max), min(max(lat, lat_min), lat_max))
         if back == (lon, lat):  # in the box but in no region (a polygon partition's gap)
             return

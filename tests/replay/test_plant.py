@@ -104,3 +104,15 @@ def test_matching_pairs_the_nearest_in_each_region_then_across():
     assert (1, 0, False) in pairs and len(pairs) == 2
     pairs = match_in_regions(taxi_xy, taxi_region, req_xy, req_region, across=True)
     assert len(pairs) == 3 and [p for p in pairs if p[2]] and pairs[-1][0] == 2
+
+
+def test_back_from_a_trip_out_of_town_a_taxi_returns_to_where_the_trip_began():
+    p = plant()
+    p.enter(0, 0.0, (0.15, 0.05), False, np.nan, (np.nan, np.nan))
+    p.assign(0, 0.0, 3, (0.15, 0.05), 100.0, (0.15, -0.30), across=False)  # to the "airport"
+    p.advance(100.0)
+    assert p.state[0] == VACANT and p.leg_to[0] == pytest.approx([0.15, 0.05])
+    p.finish(100.0 + 3600.0)
+    back = p.legs_table().iloc[-1]
+    assert back["kind"] == "return" and back["deg"] == pytest.approx(0.35)
+    assert back["to_region"] == 1  # back in town, not on the box's southern rim
