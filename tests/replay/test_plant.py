@@ -112,7 +112,8 @@ def test_back_from_a_trip_out_of_town_a_taxi_returns_to_where_the_trip_began():
     p.assign(0, 0.0, 3, (0.15, 0.05), 100.0, (0.15, -0.30), across=False)  # to the "airport"
     p.advance(100.0)
     assert p.state[0] == VACANT and p.leg_to[0] == pytest.approx([0.15, 0.05])
-    p.finish(100.0 + 3600.0)
+    p.advance(100.0 + 7200.0)  # 0.35 degree north at 36 km/h: 1 h 5 min
     back = p.legs_table().iloc[-1]
-    assert back["kind"] == "return" and back["deg"] == pytest.approx(0.35)
+    assert back["kind"] == "return" and back["outcome"] == "arrived"
+    assert back["deg"] == pytest.approx(0.35)
     assert back["to_region"] == 1  # back in town, not on the box's southern rim
