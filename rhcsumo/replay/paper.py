@@ -264,6 +264,43 @@ def trend_rows(results: pd.DataFrame) -> list[tuple[str, str, str]]:
     return out
 
 
+DIAGNOSTICS = (
+    ("rhc_J_E1_relaxed_mean", "s/d of X^1, relaxed LP"),
+    ("rhc_J_E1_rounded_mean", "s/d of X^1, rounded (sent)"),
+    ("rhc_J_D_deg_relaxed_mean", "LP distance over T, relaxed [deg]"),
+    ("rhc_J_D_deg_rounded_mean", "LP distance over T, rounded [deg]"),
+    ("rhc_moved_total", "taxis sent in the window"),
+    ("mismatch_realised_mean", "s/d realised (per step)"),
+    ("return_deg", "return legs in the window [deg]"),
+    ("pickups_across_regions", "pickups across regions in the window"),
+    ("service_rate", "requests served"),
+)
+
+
+def diagnostics(results: pd.DataFrame) -> list[str]:
+    """What explains a replay figure: the LP's relaxed against its rounded plan, and the plant's
+    own legs, per method of the first variant that has an RHC (means over the days)."""
+    rhc = results[results["dispatcher"].str.startswith("rhc")]
+    if rhc.empty or "rhc_J_E1_relaxed_mean" not in results:
+        return []
+    first = rhc.iloc[0]
+    same = (results["source"] == first["source"]) & (results["variant"] == first["variant"])
+    rows = results[same]
+    labels = [m for m in dict.fromkeys(rows["dispatcher"]) if m != "historical"]
+    lines = [
+        "",
+        f"## Diagnostics ({first['source']}, {first['variant']})",
+        "",
+        "| measure | " + " | ".join(labels) + " |",
+        "|---|" + "---:|" * len(labels),
+    ]
+    for metric, name in DIAGNOSTICS:
+        if metric in rows:
+            cells = [_mean(rows, m, metric) for m in labels]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def write_paper(
     root: Path, results: pd.DataFrame, cv: dict[str, Any] | None = None, road=None
 ) -> Path:
@@ -313,6 +350,7 @@ def write_paper(
     if trends:
         lines += ["", "## Parameters", "", "| claim | paper | replay |", "|---|---|---|"]
         lines += [f"| {a} | {b} | {c} |" for a, b, c in trends]
+    lines += diagnostics(results)
     if cv:
         lines += [
             "",
