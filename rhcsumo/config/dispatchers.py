@@ -109,6 +109,17 @@ class HistoricalDispatcherConfig(_Strict):
     name: str | None = Field(None, pattern=_NAME)
 
 
+def check_unique_labels(dispatchers: list[Any]) -> None:
+    """ValueError naming the dispatcher labels (``name``, else ``kind``) that repeat."""
+    labels = [dispatcher_label(d) for d in dispatchers]
+    repeated = sorted({x for x in labels if labels.count(x) > 1})
+    if repeated:
+        raise ValueError(
+            f"dispatcher names must be unique (repeated: {', '.join(repeated)}); "
+            "give each a distinct 'name'"
+        )
+
+
 def import_class(spec: str) -> type:
     """The class named by ``package.module:ClassName`` or ``/path/to/file.py:ClassName``;
     ValueError with what is wrong otherwise."""

@@ -19,6 +19,7 @@ from rhcsumo.config.dispatchers import (
     RHC_KINDS,
     DispatcherConfig,
     RhcDispatcherConfig,
+    check_unique_labels,
     dispatcher_label,
 )
 from rhcsumo.config.scenario import HistoryScenario
@@ -68,13 +69,7 @@ class ReplayScenario(HistoryScenario):
 
     @model_validator(mode="after")
     def _replay_checks(self) -> ReplayScenario:
-        labels = [dispatcher_label(d) for d in self.dispatchers]
-        repeated = sorted({x for x in labels if labels.count(x) > 1})
-        if repeated:
-            raise ValueError(
-                f"dispatcher names must be unique (repeated: {', '.join(repeated)}); "
-                "give each a distinct 'name'"
-            )
+        check_unique_labels(self.dispatchers)
         t2 = self.dispatch.period_s
         for d in self.dispatchers:
             label = dispatcher_label(d)

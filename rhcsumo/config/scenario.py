@@ -14,7 +14,12 @@ from pydantic import (
 )
 
 from rhcsumo.config.base import _Strict
-from rhcsumo.config.dispatchers import RHC_KINDS, DispatcherConfig, dispatcher_label
+from rhcsumo.config.dispatchers import (
+    RHC_KINDS,
+    DispatcherConfig,
+    check_unique_labels,
+    dispatcher_label,
+)
 from rhcsumo.config.sections import (
     BackgroundConfig,
     DemandConfig,
@@ -112,13 +117,7 @@ class Scenario(HistoryScenario):
             raise ValueError("the historical dispatcher needs demand.kind 'trace'")
         if self.fleet.placement == "trace" and self.demand.kind != "trace":
             raise ValueError("fleet.placement 'trace' needs demand.kind 'trace'")
-        labels = [dispatcher_label(d) for d in self.dispatchers]
-        duplicates = sorted({x for x in labels if labels.count(x) > 1})
-        if duplicates:
-            raise ValueError(
-                f"dispatcher names must be unique (repeated: {', '.join(duplicates)}); "
-                "give each a distinct 'name'"
-            )
+        check_unique_labels(self.dispatchers)
         self._check_clocks()
         for d in self.dispatchers:
             degrees = [k for k in ("alpha_deg", "beta_per_deg") if getattr(d, k, None) is not None]

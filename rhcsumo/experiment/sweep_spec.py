@@ -35,6 +35,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import date, datetime
 from pathlib import Path
@@ -54,7 +55,7 @@ class Run:
     """One run of a sweep: its axis values, its validated scenario and its id."""
 
     params: dict[str, Any]
-    scenario: Scenario
+    scenario: Scenario  # (a ReplayScenario for the trace replay's sweeps)
     run_id: str
 
 
@@ -130,8 +131,10 @@ def expand(
     mode: str = "product",
     source: str = "sweep",
     base_dir: Path = Path("."),
+    validate: Callable[[dict[str, Any], str, Path], Any] = validate_scenario,
 ) -> list[Run]:
-    """The runs of a sweep over a raw base scenario mapping, each validated (pure)."""
+    """The runs of a sweep over a raw base scenario mapping, each validated (pure) by
+    ``validate`` (a road scenario's, or the trace replay's)."""
     if not isinstance(axes, dict) or not axes:
         raise ConfigError(f"{source}: axes must be a mapping of key paths to values")
     values = {key: axis_values(key, spec, source) for key, spec in axes.items()}
@@ -143,7 +146,7 @@ def expand(
             path, _ = parse_override(f"{key}=0")
             data = set_value(data, path, value, f"{source}: axes.{key}")
         label = ", ".join(f"{k}={v}" for k, v in params.items())
-        scenario = validate_scenario(data, f"{source} (run {label})", base_dir)
+        scenario = validate(data, f"{source} (run {label})", base_dir)
         rid = run_id(scenario)
         if rid in seen:
             raise ConfigError(
@@ -157,6 +160,13 @@ def expand(
 
 def load_sweep(path: str | Path) -> list[Run]:
     """Read a sweep file and expand it (every run validated before any starts)."""
+    base, axes, mode, base_dir = read_sweep(path)
+    return expand(base, axes, mode, str(path), base_dir)
+
+
+def read_sweep(path: str | Path) -> tuple[dict[str, Any], Any, str, Path]:
+    """A sweep file's base scenario (as a mapping, its ``set`` applied), axes, mode and the
+    base's folder (what its paths are relative to)."""
     path = Path(path)
     data = read_yaml(path)
     unknown = sorted(set(data) - {"base", "set", "axes", "mode"})
@@ -174,4 +184,4 @@ def load_sweep(path: str | Path) -> list[Run]:
     for key, value in fixed.items():
         key_path, _ = parse_override(f"{key}=0")
         base = set_value(base, key_path, value, f"{path}: set.{key}")
-    return expand(base, data["axes"], data.get("mode", "product"), str(path), base_path.parent)
+    return base, data["axes"], data.get("mode", "product"), base_path.parent

@@ -35,9 +35,7 @@ from rhcsumo.config.dispatchers import RHC_KINDS, dispatcher_label
 from rhcsumo.config.loading import (
     apply_override,
     format_validation_error,
-    parse_override,
     read_yaml,
-    set_value,
 )
 from rhcsumo.config.replay import ReplayScenario
 from rhcsumo.errors import ConfigError
@@ -57,7 +55,7 @@ def validate_replay(data: dict[str, Any], source: str, base_dir: Path) -> Replay
 def load_replay(path: str | Path, overrides=()) -> list[tuple[dict[str, Any], ReplayScenario]]:
     """The variants of a replay file: one (no parameters) for a scenario, every combination of
     the axes for a sweep file; each validated before any runs."""
-    from rhcsumo.experiment.sweep_spec import MODES, axis_values, combinations
+    from rhcsumo.experiment.sweep_spec import expand, read_sweep
 
     path = Path(path)
     data = read_yaml(path)
@@ -65,37 +63,11 @@ def load_replay(path: str | Path, overrides=()) -> list[tuple[dict[str, Any], Re
         for text in overrides:
             data = apply_override(data, text)
         return [({}, validate_replay(data, str(path), path.resolve().parent))]
-    unknown = sorted(set(data) - {"base", "set", "axes", "mode"})
-    if unknown:
-        raise ConfigError(
-            f"{path}: unknown key(s) {', '.join(unknown)}; allowed: base, set, axes, mode"
-        )
-    base_path = (path.resolve().parent / str(data["base"])).resolve()
-    base = read_yaml(base_path)
-    fixed = data.get("set") or {}
-    if not isinstance(fixed, dict):
-        raise ConfigError(f"{path}: set must be a mapping of key paths to values")
-    for key, value in fixed.items():
-        key_path, _ = parse_override(f"{key}=0")
-        base = set_value(base, key_path, value, f"{path}: set.{key}")
+    base, axes, mode, base_dir = read_sweep(path)
     for text in overrides:
         base = apply_override(base, text)
-    axes = data.get("axes") or {}
-    if not isinstance(axes, dict) or not axes:
-        raise ConfigError(f"{path}: axes must be a mapping of key paths to values")
-    mode = data.get("mode", "product")
-    if mode not in MODES:
-        raise ConfigError(f"{path}: mode must be one of {', '.join(MODES)}")
-    values = {key: axis_values(key, spec, str(path)) for key, spec in axes.items()}
-    out = []
-    for params in combinations(values, mode):
-        variant = base
-        for key, value in params.items():
-            key_path, _ = parse_override(f"{key}=0")
-            variant = set_value(variant, key_path, value, f"{path}: axes.{key}")
-        label = ", ".join(f"{k}={v}" for k, v in params.items())
-        out.append((params, validate_replay(variant, f"{path} ({label})", base_path.parent)))
-    return out
+    runs = expand(base, axes, mode, str(path), base_dir, validate=validate_replay)
+    return [(run.params, run.scenario) for run in runs]
 
 
 # ----------------------------------------------------------------------------- inputs
