@@ -39,8 +39,11 @@ class ReplaySection(_Strict):
     midnight; the whole day by default), the replay's step ``step_s`` (taxis are matched and
     move every step; it divides t2), the taxis' speed ``speed_kmh`` (Manhattan km per hour on
     the ground; 20 is the median speed of the traces' vacant taxis between records while
-    moving), ``max_wait_s`` (a request no taxi has taken by then is unserved) and ``seed``
-    (the RHC's stations, one uniform point per taxi and region, are drawn from it)."""
+    moving), ``max_wait_s`` (a request no taxi has taken by then is unserved),
+    ``return_home_beyond_km`` (a taxi vacant outside the regions drives back to the nearest point
+    of the box, or from farther than this, such as the airport, to where its last trip began)
+    and ``seed`` (the RHC's stations, one uniform point per taxi and region, are drawn from it).
+    """
 
     dates: list[LocalDate] | Literal["weekdays", "weekend"] = "weekdays"
     begin_s: float = Field(0.0, ge=0, le=86_400)
@@ -48,6 +51,7 @@ class ReplaySection(_Strict):
     step_s: float = Field(60.0, gt=0, le=3600)
     speed_kmh: float = Field(20.0, gt=0, le=200)
     max_wait_s: float = Field(900.0, gt=0)
+    return_home_beyond_km: float = Field(3.0, ge=0)
     seed: int = Field(0, ge=0, lt=2**31)
 
     @model_validator(mode="after")
@@ -91,6 +95,17 @@ class ReplayScenario(HistoryScenario):
                         f"most dispatch.period_s ({t2:g} s)"
                     )
         step = self.replay.step_s
+        if step >= self.history.gap_s:
+            raise ValueError(
+                f"replay.step_s ({step:g} s) must be shorter than history.gap_s "
+                f"({self.history.gap_s:g} s), the outage that ends a shift"
+            )
+        begin = self.replay.begin_s / step
+        if abs(begin - round(begin)) > 1e-9:
+            raise ValueError(
+                f"replay.begin_s ({self.replay.begin_s:g}) must be a whole number of "
+                f"replay.step_s ({step:g} s), so that the steps meet the t2 ticks"
+            )
         ratio = t2 / step
         if abs(ratio - round(ratio)) > 1e-9 or ratio < 1 - 1e-9:
             raise ValueError(

@@ -172,8 +172,8 @@ def trace_states(
     records: pd.DataFrame, date: str, ticks_s: np.ndarray, gap_s: float = history.DEFAULT_GAP_S
 ) -> tuple[list[np.ndarray], np.ndarray]:
     """The traces' fleet at each tick (seconds since midnight): the lon/lat of the vacant cabs
-    (a list of (m, 2) arrays) and the number of occupied cabs; a cab holds its last record's
-    state for up to ``gap_s``."""
+    (a list of (m, 2) arrays) and the number of occupied cabs; a cab holds a record's state
+    until its next record when that comes within ``gap_s`` (its shift goes on)."""
     midnight = local_midnight(date)
     ticks = midnight + np.asarray(ticks_s, dtype=float)
     day = _day_records(records, ticks.min() - gap_s, ticks.max())
@@ -188,7 +188,11 @@ def trace_states(
         idx = np.searchsorted(time[a:b], ticks, side="right") - 1
         ok = idx >= 0
         rec = a + np.where(ok, idx, 0)
-        ok &= ticks - time[rec] <= gap_s
+        # held until the next record, if that comes within gap_s: a cab's last record before
+        # an outage ends its shift, as the replay's shifts end
+        nxt = np.minimum(rec + 1, b - 1)
+        follows = (nxt > rec) & (time[nxt] - time[rec] <= gap_s)
+        ok &= (ticks - time[rec] <= gap_s) & (follows | (ticks == time[rec]))
         for k in np.flatnonzero(ok & ~occupied[rec]):
             vacant[k].append(int(rec[k]))
         busy += ok & occupied[rec]

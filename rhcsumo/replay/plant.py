@@ -5,11 +5,11 @@ length the paper's Manhattan distance: in degrees ``|dlon| + |dlat|``, in km wit
 length at San Francisco (:func:`rhcsumo.demand.history.manhattan_km`). Legs are of four kinds:
 ``dispatch`` (to a station the RHC chose), ``pickup`` (to a request in its own region),
 ``pickup_across`` (to a request in another region) and ``return`` (a vacant taxi outside every
-region drives back to where its last trip began, or without one to the nearest point of the
-regions' box). A leg cut short (a new order, the
-end of the taxi's shift, the window's end) counts the part driven. A pickup leg ends in the
-traced trip: the taxi is occupied for the trip's traced duration and vacant again at its traced
-drop-off. Vacant taxis that are not sent anywhere wait where they are.
+region drives back to the nearest point of the regions' box, or from farther than
+``return_home_beyond_km``, such as the airport, to where its last trip began). A leg cut short
+(a new order, the end of the taxi's shift, the window's end) counts the part driven. A pickup
+leg ends in the traced trip: the taxi is occupied for the trip's traced duration and vacant
+again at its traced drop-off. Vacant taxis that are not sent anywhere wait where they are.
 """
 
 from __future__ import annotations
@@ -45,8 +45,11 @@ class ReplayPlant:
     """``taxis`` replay taxis over regions ``region_of`` (lon/lat -> region, -1 outside) whose
     box is ``box`` (lon_min, lat_min, lon_max, lat_max)."""
 
-    def __init__(self, taxis: int, region_of, box, speed_kmh: float) -> None:
+    def __init__(
+        self, taxis: int, region_of, box, speed_kmh: float, return_home_beyond_km: float = 3.0
+    ) -> None:
         self.region_of = region_of
+        self.return_home_beyond_km = float(return_home_beyond_km)
         self.box = tuple(float(v) for v in box)
         self.speed_kmh = float(speed_kmh)
         self.state = np.full(taxis, OFF, dtype=np.int8)
@@ -72,6 +75,7 @@ class ReplayPlant:
         self.in_service[taxi] = True
         if not was_off:
             return
+        self.home[taxi] = np.nan  # a new shift: no trip yet
         self.pos[taxi] = lonlat
         if occupied:
             self.state[taxi] = OCCUPIED
@@ -143,6 +147,15 @@ class ReplayPlant:
         self.home[taxi] = origin
         self._start(taxi, t, origin, LEG_KINDS.index("pickup_across" if across else "pickup"))
 
+    def under_way(self, taxi: int) -> bool:
+        """Vacant and driving to a station or back into the regions."""
+        return bool(self.state[taxi] == VACANT and self.leg[taxi] != _NONE)
+
+    def stop(self, taxi: int, t: float) -> None:
+        """A vacant taxi under way stops where it has got to (a new order: stay)."""
+        if self.under_way(taxi):
+            self._cut(taxi, t, "superseded")
+
     def legs_table(self) -> pd.DataFrame:
         frame = pd.DataFrame(self.legs, columns=LEG_COLUMNS)
         frame["kind"] = pd.Categorical(frame["kind"], categories=list(LEG_KINDS))
@@ -206,21 +219,22 @@ class ReplayPlant:
             self.job[taxi] = -1
 
     def _return_if_outside(self, taxi: int, t: float) -> None:
-        """A vacant taxi outside every region drives back to where its last trip began (a cab
-        back from the airport returns to town); without one (it entered service outside), to
-        the nearest point of the box. Not to the box's rim after a trip: that would pile the
-        taxis back from the airport up in the box's southern regions."""
+        """A vacant taxi outside every region drives back to the nearest point of the box; from
+        farther than ``return_home_beyond_km`` (the airport) back to where its last trip began,
+        if it had one this shift: the box's rim nearest the airport is no-demand land where
+        every cab back from the airport would otherwise pile up."""
         if self.region_of(self.pos[taxi][None, :])[0] >= 0:
-            return
-        home = self.home[taxi]
-        if np.isfinite(home).all() and self.region_of(home[None, :])[0] >= 0:
-            self._start(taxi, t, home, LEG_KINDS.index("return"))
             return
         lon_min, lat_min, lon_max, lat_max = self.box
         lon, lat = self.pos[taxi]
         back = (min(max(lon, lon_min), lon_max), min(max(lat, lat_min), lat_max))
         if back == (lon, lat):  # in the box but in no region (a polygon partition's gap)
             return
+        home = self.home[taxi]
+        _, out_km = leg_lengths(self.pos[taxi], np.asarray(back))
+        far = out_km[0] > self.return_home_beyond_km
+        if far and np.isfinite(home).all() and self.region_of(home[None, :])[0] >= 0:
+            back = tuple(home)
         self._start(taxi, t, back, LEG_KINDS.index("return"))
 
 

@@ -158,7 +158,7 @@ def replay_method(
     def region_of(p: np.ndarray) -> np.ndarray:
         return partition.region_of(p, clip=False)
 
-    plant = ReplayPlant(K, region_of, box, rep.speed_kmh)
+    plant = ReplayPlant(K, region_of, box, rep.speed_kmh, rep.return_home_beyond_km)
     rng = np.random.default_rng([rep.seed, 3])
     planner = None
     if cfg.kind in RHC_KINDS:
@@ -189,8 +189,9 @@ def replay_method(
     across = getattr(cfg, "match_across_regions", True)
     demand = ForecastDemand(forecast, t2) if forecast is not None else None
     ticks = _Ticks(n)
-    shifts = day.shifts.sort_values("from_s", kind="stable").reset_index(drop=True)
-    ends = day.shifts.sort_values("to_s", kind="stable").reset_index(drop=True)
+    numbered = day.shifts.assign(shift=np.arange(len(day.shifts)))
+    shifts = numbered.sort_values("from_s", kind="stable").reset_index(drop=True)
+    ends = numbered.sort_values("to_s", kind="stable").reset_index(drop=True)
     req = day.requests
     r_time = req["time_s"].to_numpy()
     r_xy = req[["lon", "lat"]].to_numpy()
@@ -203,26 +204,30 @@ def replay_method(
     open_ids: list[int] = []
     plan_at = set(np.round(_plan_ticks(day, t2), 6))
     si = ei = nxt = 0
+    current = np.full(K, -1)  # the shift each taxi is on
     steps = np.arange(day.begin_s, day.end_s + _EPS, rep.step_s)
     for t in steps:
+        plant.advance(t)  # what happened up to now first: a trip may end as a shift starts
         while si < len(shifts) and shifts.at[si, "from_s"] <= t + _EPS:
             s = shifts.iloc[si]
+            taxi = int(s.taxi)
             plant.enter(
-                int(s.taxi),
+                taxi,
                 float(s.from_s),
                 (s.lon, s.lat),
                 bool(s.occupied),
                 float(s.busy_until_s),
                 (s.busy_lon, s.busy_lat),
             )
+            current[taxi] = int(s["shift"])
+            if planner is not None and not planner.realtime:  # a taxi signing on is located
+                planner.believed_xy[taxi] = (s.lon, s.lat)
             si += 1
         while ei < len(ends) and ends.at[ei, "to_s"] < t - _EPS:
             taxi = int(ends.at[ei, "taxi"])
-            later = shifts["taxi"].to_numpy()[si:] == taxi
-            if not later.any() or shifts["from_s"].to_numpy()[si:][later].min() > t:
+            if current[taxi] == int(ends.at[ei, "shift"]):  # not a shift already followed
                 plant.end_shift(taxi)
             ei += 1
-        plant.advance(t)
         plant.leave(t)
         if t >= day.end_s - _EPS:
             break
@@ -235,11 +240,13 @@ def replay_method(
             r1 = demand.steps(t, n_o, 1)[0] if demand is not None else None
             planned = realised
             if planner is not None:
+                if not planner.realtime:  # believed outside every region: located again
+                    lost = vacant[region_of(planner.believed_xy[vacant]) < 0]
+                    planner.believed_xy[lost] = pos[lost]
                 step = planner.step(t, vacant, pos[vacant], n_o)
                 planned = planner.planned_supply
                 if step.target is not None:
-                    for i in step.move:
-                        plant.send(int(vacant[i]), float(t), step.W[i, step.target[i]])
+                    _follow(plant, t, vacant, step, region_of)
             ticks.add(t, vacant.size, n_o, planned, realised, r1)
         while nxt < len(req) and r_time[nxt] <= t + _EPS:
             open_ids.append(nxt)
@@ -288,6 +295,20 @@ def replay_method(
         summary.update(planner.summary())
         tables["rhc_steps"] = pd.DataFrame(planner.rows)
     return DayResult(label, day.date, tables, summary)
+
+
+def _follow(plant: ReplayPlant, t: float, vacant: np.ndarray, step: Any, region_of) -> None:
+    """The plan's orders: a taxi whose region changes is sent to its station there; a taxi the
+    plan keeps in its region that is still driving to another (an earlier order, a return) stops
+    where it is, so that the plan's supply is where the taxis go."""
+    moving = set(step.move.tolist())
+    for i, taxi in enumerate(vacant):
+        if i in moving:
+            plant.send(int(taxi), float(t), step.W[i, step.target[i]])
+        elif plant.under_way(int(taxi)) and (
+            region_of(plant.leg_to[taxi][None, :])[0] != step.target[i]
+        ):
+            plant.stop(int(taxi), float(t))
 
 
 def historical_method(

@@ -52,6 +52,15 @@ def test_the_replay_clock_and_window_are_checked(tmp_path):
         load_replay(_write(tmp_path, text))
 
 
+def test_the_replay_step_meets_the_ticks_and_the_shifts(tmp_path):
+    text = BASE.replace("{dates: [2008-05-20]}", "{step_s: 600}") + "  - {kind: nearest}"
+    with pytest.raises(ConfigError, match=r"shorter than history\.gap_s"):
+        load_replay(_write(tmp_path, text))
+    text = BASE.replace("{dates: [2008-05-20]}", "{begin_s: 30}") + "  - {kind: nearest}"
+    with pytest.raises(ConfigError, match=r"whole number of replay\.step_s \(60 s\), so that"):
+        load_replay(_write(tmp_path, text))
+
+
 def test_a_road_scenario_refuses_degrees():
     with pytest.raises(ConfigError, match="alpha_deg are the trace replay's"):
         load_scenario(

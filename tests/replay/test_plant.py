@@ -117,3 +117,30 @@ def test_back_from_a_trip_out_of_town_a_taxi_returns_to_where_the_trip_began():
     assert back["kind"] == "return" and back["outcome"] == "arrived"
     assert back["deg"] == pytest.approx(0.35)
     assert back["to_region"] == 1  # back in town, not on the box's southern rim
+
+
+def test_just_outside_the_box_a_taxi_returns_to_the_nearest_point_of_it():
+    p = plant()
+    p.enter(0, 0.0, (0.15, 0.05), False, np.nan, (np.nan, np.nan))
+    p.assign(0, 0.0, 3, (0.15, 0.05), 100.0, (0.15, -0.01), across=False)  # 1.1 km south
+    p.advance(100.0 + 3600.0)
+    back = p.legs_table().iloc[-1]
+    assert back["kind"] == "return" and p.pos[0] == pytest.approx([0.15, 0.0])
+    assert back["deg"] == pytest.approx(0.01)
+
+
+def test_a_taxi_under_way_told_to_stay_stops_where_it_is():
+    from types import SimpleNamespace
+
+    from rhcsumo.replay.run import _follow
+
+    p = plant()
+    p.enter(0, 0.0, (0.05, 0.05), False, np.nan, (np.nan, np.nan))
+    p.send(0, 0.0, (0.15, 0.05))  # east
+    half = 0.05 * KM_PER_DEG_LON / 36.0 * 3600.0
+    p.advance(half - 10)
+    # the next plan keeps the taxi in the west, where it still is: it stops
+    step = SimpleNamespace(move=np.zeros(0, int), target=np.array([0]), W=np.zeros((1, 2, 2)))
+    _follow(p, half - 10, np.array([0]), step, region_of)
+    assert not p.under_way(0) and p.pos[0][0] < 0.1
+    assert p.legs_table()["outcome"].tolist() == ["superseded"]

@@ -126,3 +126,11 @@ def test_the_traces_own_record(day):
     # 17:00: a and b vacant in the west against demand half and half: |1 - .5| + |0 - .5|
     assert ticks["mismatch_plan"].iloc[0] == pytest.approx(1.0)
     assert ticks["n_occupied"].iloc[1] == 1  # 17:10: b picked up
+
+
+def test_a_cab_is_not_held_past_its_last_record_before_an_outage():
+    records = _records()
+    a = records["taxi"] == "a"
+    records = records[~a | (records["time"] <= M + 61500)].reset_index(drop=True)
+    vacant, _ = trace_states(records, DATE, np.array([61500.0, 61560.0]), 600)
+    assert len(vacant[0]) == 2 and len(vacant[1]) == 1  # a's last record was at 17:05
