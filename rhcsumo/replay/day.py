@@ -39,7 +39,7 @@ class ReplayDay:
     cabs: list[str]  # the replay taxi i is the traces' cab cabs[i]
     shifts: pd.DataFrame  # taxi, from_s, to_s, lon, lat, occupied, busy_until_s, busy_lon/lat
     requests: pd.DataFrame  # request_id, time_s, lon, lat, region, dest_*, duration_s
-    vacant_pairs: pd.DataFrame  # time_s, deg, km: the traces' vacant driving in the window
+    vacant_pairs: pd.DataFrame  # time_s, deg, km, inside: the traces' vacant driving in the window
     counts: dict[str, int] = field(default_factory=dict)
 
 
@@ -151,11 +151,15 @@ def replay_day(
     pairs = history._pairs(day, gap_s)
     start = time[:-1]
     vacant = pairs["counted"] & (pairs["state"] == 0) & (start >= t0) & (start < t1)
+    ends = np.column_stack([lon, lat])
+    in_regions = region_of(ends) >= 0 if len(ends) else np.zeros(0, dtype=bool)
     vacant_pairs = pd.DataFrame(
         {
             "time_s": (start[vacant] - midnight).astype(float),
             "deg": (np.abs(np.diff(lat)) + np.abs(np.diff(lon)))[vacant],
             "km": pairs["km"][vacant],
+            # both records inside the regions: driving in the city
+            "inside": (in_regions[:-1] & in_regions[1:])[vacant],
         }
     )
     counts = {

@@ -42,6 +42,9 @@ def readings(results: pd.DataFrame, t2_s: float = 600.0, T: int = 2) -> pd.DataF
     sd = float(h["mismatch_plan_mean"].mean())
     per_slot = float(h["idle_deg_per_slot"].mean())
     per_hour = float(h["idle_deg_per_hour"].mean())
+    inside = (
+        float(h["idle_deg_inside_per_slot"].mean()) if "idle_deg_inside_per_slot" in h else np.nan
+    )
     steps_per_hour = 3600.0 / t2_s
     taxis = float(h["taxis"].mean())
     rows = [
@@ -49,6 +52,7 @@ def readings(results: pd.DataFrame, t2_s: float = 600.0, T: int = 2) -> pd.DataF
         ("s/d", f"sum over the horizon (T = {T} steps)", T * sd),
         ("s/d", f"sum over an hour ({steps_per_hour:g} steps of t2)", steps_per_hour * sd),
         ("idle", "city-wide per t2 slot [deg]", per_slot),
+        ("idle", "city-wide per t2 slot, inside the regions [deg]", inside),
         ("idle", "city-wide per hour [deg]", per_hour),
         ("idle", "per taxi per day [deg]", float(h["idle_deg"].mean()) / taxis),
         ("idle", "per taxi per hour [deg]", per_hour / taxis),
@@ -63,7 +67,7 @@ def readings(results: pd.DataFrame, t2_s: float = 600.0, T: int = 2) -> pd.DataF
 
 def chosen(frame: pd.DataFrame, quantity: str) -> pd.Series:
     """The reading whose figure is nearest the paper's (smallest |log ratio|)."""
-    rows = frame[frame["quantity"] == quantity]
+    rows = frame[(frame["quantity"] == quantity) & np.isfinite(frame["ratio"])]
     return rows.iloc[int(np.argmin(np.abs(np.log(rows["ratio"].to_numpy()))))]
 
 
@@ -86,6 +90,10 @@ def _mean(rows, label, metric, digits=3, scale=1.0) -> str:
     if n == 0:
         return "-"
     return f"{m:.{digits}f}" + ("" if math.isnan(h) else f" ± {h:.{digits}f}")
+
+
+def _has(rows: pd.DataFrame | None, metric: str) -> bool:
+    return rows is not None and metric in rows and rows[metric].notna().any()
 
 
 def _road(road: pd.DataFrame | None, label: str, metric: str) -> str:
@@ -132,6 +140,14 @@ def claims(results: pd.DataFrame, road: pd.DataFrame | None = None) -> list[tupl
                 _road(road, label, "idle_km"),
             )
         )
+    rows.append(
+        (
+            "idle distance inside the regions, rhc against no dispatch",
+            "-52%",
+            _pct(m, "rhc", "idle_deg_inside") if _has(m, "idle_deg_inside") else "-",
+            "-",
+        )
+    )
     rows.append(
         (
             "s/d error of the plan, rhc against no dispatch",
@@ -189,6 +205,7 @@ def beta_rows(results: pd.DataFrame, reading: pd.DataFrame) -> list[tuple[str, .
     sd_factor = sd_read["traces"] / reading.iloc[0]["traces"]  # per step -> the reading
     idle_col = {
         "city-wide per t2 slot [deg]": "idle_deg_per_slot",
+        "city-wide per t2 slot, inside the regions [deg]": "idle_deg_inside_per_slot",
         "city-wide per hour [deg]": "idle_deg_per_hour",
     }.get(idle_read["reading"], "idle_deg_per_slot")
     out = []

@@ -289,7 +289,8 @@ def replay_method(
         "requests": requests,
         "idle_by_hour": idle_by_hour(legs, day.begin_s, day.end_s),
     }
-    summary = _summary(tables, day, t2)
+    both = (legs["from_region"] >= 0) & (legs["to_region"] >= 0)
+    summary = _summary(tables, day, t2, float(legs.loc[both, "deg"].sum()))
     summary["wall_time_s"] = time.perf_counter() - started
     if planner is not None:
         summary.update(planner.summary())
@@ -336,12 +337,18 @@ def historical_method(
         sums = np.bincount(hour - hours[0], weights=pairs[unit].to_numpy(), minlength=hours.size)
         by_hour[f"idle_{unit}"] = sums[: hours.size]
     tables = {**ticks.tables(), "idle_by_hour": by_hour}
-    summary = _summary(tables, day, t2)
+    inside = (
+        pairs["deg"].to_numpy()[pairs["inside"].to_numpy(bool)].sum() if "inside" in pairs else 0
+    )
+    summary = _summary(tables, day, t2, float(inside))
     summary["wall_time_s"] = time.perf_counter() - started
     return DayResult("historical", day.date, tables, summary)
 
 
-def _summary(tables: dict[str, pd.DataFrame], day: ReplayDay, t2: float) -> dict[str, Any]:
+def _summary(
+    tables: dict[str, pd.DataFrame], day: ReplayDay, t2: float, inside: float
+) -> dict[str, Any]:
+    """``inside``: the idle degrees driven with both ends inside the regions."""
     ticks, by_hour = tables["ticks"], tables["idle_by_hour"]
     slots = max(len(ticks), 1)
     out: dict[str, Any] = {
@@ -351,6 +358,9 @@ def _summary(tables: dict[str, pd.DataFrame], day: ReplayDay, t2: float) -> dict
         "idle_km": float(by_hour["idle_km"].sum()),
         "idle_deg_per_slot": float(by_hour["idle_deg"].sum() / slots),
         "idle_deg_per_hour": float(by_hour["idle_deg"].sum() / max(len(by_hour), 1)),
+        # driving inside the regions only (the traces' cabs also drive around the airport)
+        "idle_deg_inside": inside,
+        "idle_deg_inside_per_slot": inside / slots,
         "mismatch_plan_mean": float(ticks["mismatch_plan"].mean()) if len(ticks) else np.nan,
         "mismatch_realised_mean": float(ticks["mismatch_realised"].mean())
         if len(ticks)

@@ -93,7 +93,7 @@ def test_nearest_drives_the_one_pickup_leg(day):
     s, legs = result.summary, result.tables["legs"]
     # a (0.01 degree west of P) is nearer than b (0.03): it takes the request at 17:10
     assert list(legs["kind"]) == ["pickup"] and legs["taxi"][0] == 0
-    assert s["idle_deg"] == pytest.approx(0.01)
+    assert s["idle_deg"] == pytest.approx(0.01) == s["idle_deg_inside"]  # inside the regions
     assert s["idle_km"] == pytest.approx(0.01 * KM_PER_DEG_LON)
     wait = 0.01 * KM_PER_DEG_LON / 20 * 3600
     req = result.tables["requests"].iloc[0]
@@ -122,7 +122,7 @@ def test_the_traces_own_record(day):
     scenario = _scenario(kind="nearest")
     result = historical_method(scenario, _records(), day, GRID, _forecast(east_only=False))
     ticks = result.tables["ticks"]
-    assert result.summary["idle_deg"] == pytest.approx(0.03)
+    assert result.summary["idle_deg"] == pytest.approx(0.03) == result.summary["idle_deg_inside"]
     # 17:00: a and b vacant in the west against demand half and half: |1 - .5| + |0 - .5|
     assert ticks["mismatch_plan"].iloc[0] == pytest.approx(1.0)
     assert ticks["n_occupied"].iloc[1] == 1  # 17:10: b picked up
