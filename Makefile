@@ -42,16 +42,18 @@ bench-memory: $(STAMP)
 	$(BIN)/python benchmarks/memory_day.py
 
 # The paper's own evaluation, reproduced (docs/paper-replay.md; needs the traces): the method
-# comparison on every weekday, the parameter sweeps on three weekdays (t2 on one: t2 = 1 min
-# plans 1,440 times a day), the event day, then paper.md from all of them.
+# comparison on every weekday, beta, alpha and regions on three weekdays, T on two (08-22 h),
+# t2 on one evening (16-20 h: t2 = 1 min plans every minute), the event day, then paper.md.
 DAYS3 := --set 'replay.dates=[2008-05-20,2008-05-21,2008-05-22]'
 paper: $(STAMP)
 	$(BIN)/python -m rhcsumo replay scenarios/paper.yaml --no-progress
-	for f in beta alpha regions horizon; do \
+	for f in beta alpha regions; do \
 	  $(BIN)/python -m rhcsumo replay scenarios/paper-$$f.yaml $(DAYS3) --no-progress; done
 	$(BIN)/python -m rhcsumo replay scenarios/paper-event.yaml --no-progress
+	$(BIN)/python -m rhcsumo replay scenarios/paper-horizon.yaml --no-progress \
+	  --set 'replay.dates=[2008-05-20,2008-05-21]' --set replay.begin_s=28800 --set replay.end_s=79200
 	$(BIN)/python -m rhcsumo replay scenarios/paper-period.yaml --no-progress \
-	  --set 'replay.dates=[2008-05-20]'
+	  --set 'replay.dates=[2008-05-20]' --set replay.begin_s=57600 --set replay.end_s=72000
 	$(BIN)/python -m rhcsumo report $$(for f in paper paper-beta paper-alpha paper-horizon \
 	  paper-regions paper-event paper-period; do ls -d results/$$f/*/ | tail -1; done)
 
