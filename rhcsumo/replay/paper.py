@@ -72,11 +72,13 @@ def chosen(frame: pd.DataFrame, quantity: str) -> pd.Series:
 
 
 def _group(results: pd.DataFrame, labels: list[str]) -> pd.DataFrame | None:
-    """The first (source, variant) whose methods include every label."""
+    """The (source, variant) whose methods include every label, over the most days (the
+    method comparison over every weekday rather than a sweep's variant over three)."""
+    best, days = None, 0
     for _, rows in results.groupby(["source", "variant"], sort=True):
-        if set(labels) <= set(rows["dispatcher"]):
-            return rows
-    return None
+        if set(labels) <= set(rows["dispatcher"]) and rows["date"].nunique() > days:
+            best, days = rows, rows["date"].nunique()
+    return best
 
 
 def _pct(rows, label, metric, against="historical") -> str:

@@ -145,3 +145,12 @@ def test_the_road_column_reads_a_date_sweep(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(RhcsumoError, match=r"has no replications\.parquet or results\.parquet"):
         road_table(tmp_path / "empty")
+
+
+def test_the_claims_come_from_the_run_over_the_most_days(tmp_path):
+    results = _results()
+    sweep = results[results["date"] == "2008-05-20"].assign(variant="v00", source="a-sweep")
+    sweep = sweep.assign(idle_deg=sweep["idle_deg"] * 0)  # would give -100 %
+    both = pd.concat([results.assign(source="paper"), sweep], ignore_index=True)
+    text = write_paper(tmp_path, both).read_text()
+    assert "| idle distance, rhc against no dispatch | -52% | -37.5% ± " in text
