@@ -210,6 +210,8 @@ def beta_rows(results: pd.DataFrame, reading: pd.DataFrame) -> list[tuple[str, .
         "city-wide per t2 slot, inside the regions [deg]": "idle_deg_inside_per_slot",
         "city-wide per hour [deg]": "idle_deg_per_hour",
     }.get(idle_read["reading"], "idle_deg_per_slot")
+    if not _has(b, idle_col):  # a run from before the reading existed: all driving
+        idle_col = "idle_deg_per_slot"
     out = []
     for beta, (p_sd, p_idle, p_cost) in BETA_TABLE.items():
         label = f"rhc-beta-{beta}"
@@ -228,7 +230,7 @@ def beta_rows(results: pd.DataFrame, reading: pd.DataFrame) -> list[tuple[str, .
     idle = h[idle_col]
     out.append(
         (
-            "without dispatch (cost at beta 10)",
+            f"without dispatch (cost at beta 10); idle is {idle_col}",
             "2.664 / 4.519 / 47.854",
             f"{_fmt(sd)} / {_fmt(idle)} / {_fmt(sd.to_numpy() + 10 * idle.to_numpy())}",
         )
@@ -329,7 +331,7 @@ def write_paper(
         results["source"] = root.name
     lines = ["# The paper's claims: paper, this replay, the road", ""]
     if (results["dispatcher"] == "historical").any():
-        reading = readings(results)
+        reading = readings(_group(results, ["historical"]))  # the run over the most days
         lines += [
             "## Aggregation of the paper's s/d error and idle distance",
             "",
