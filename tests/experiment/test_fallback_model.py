@@ -65,6 +65,15 @@ def test_study_runs_without_traces_use_the_fallback_where_it_fits():
         "study-regions 6x6 t2=600",
         "study-regions 8x8 t2=600",
     }
-    studies = ("alpha", "beta", "compare", "horizon", "intercept", "paper-road", "period",
-               "regions", "robust")
+    studies = (
+        "alpha",
+        "beta",
+        "compare",
+        "horizon",
+        "intercept",
+        "paper-road",
+        "period",
+        "regions",
+        "robust",
+    )
     assert {label.split()[0] for label in outcome["fallback"]} == {f"study-{n}" for n in studies}
