@@ -129,72 +129,44 @@ def road_table(path: Path | None) -> pd.DataFrame | None:
     return table
 
 
+# (claim, the paper's figure, method, metric, against, the road's metric or None)
+METHOD_CLAIMS = (
+    ("idle distance, rhc against no dispatch", "-52%", "rhc", "idle_deg", "historical",
+     "idle_km"),
+    ("idle distance, rhc-no-realtime against no dispatch", "-17.6%", "rhc-no-realtime",
+     "idle_deg", "historical", "idle_km"),
+    ("idle distance, rhc-oracle against no dispatch", "-68%", "rhc-oracle", "idle_deg",
+     "historical", "idle_km"),
+    ("idle distance inside the regions, rhc against no dispatch", "-52%", "rhc",
+     "idle_deg_inside", "historical", None),
+    ("s/d error of the plan, rhc against no dispatch", "-45%", "rhc", "mismatch_plan_mean",
+     "historical", "mismatch_plan"),
+    ("s/d error realised, rhc against no dispatch", "(not reported)", "rhc",
+     "mismatch_realised_mean", "historical", None),
+    ("idle distance, nearest (no rebalancing in the replay) against the traces", "-", "nearest",
+     "idle_deg", "historical", "idle_km"),
+)  # fmt: skip
+EVENT_CLAIMS = (
+    ("event day: s/d, rhc-robust against rhc", "-25%", "rhc-robust", "mismatch_plan_mean",
+     "rhc", None),
+    ("event day: s/d, rhc-robust against no dispatch", "-46%", "rhc-robust",
+     "mismatch_plan_mean", "historical", None),
+    ("event day: s/d, rhc against no dispatch", "-28%", "rhc", "mismatch_plan_mean",
+     "historical", None),
+)  # fmt: skip
+
+
 def claims(results: pd.DataFrame, road: pd.DataFrame | None = None) -> list[tuple[str, ...]]:
     """(claim, paper, replay, road) rows for every claim the results hold."""
     rows: list[tuple[str, ...]] = []
-    m = _group(results, ["historical", "rhc"])
-    for label, paper in (("rhc", "-52%"), ("rhc-no-realtime", "-17.6%"), ("rhc-oracle", "-68%")):
-        rows.append(
-            (
-                f"idle distance, {label} against no dispatch",
-                paper,
-                _pct(m, label, "idle_deg"),
-                _road(road, label, "idle_km"),
-            )
-        )
-    rows.append(
-        (
-            "idle distance inside the regions, rhc against no dispatch",
-            "-52%",
-            _pct(m, "rhc", "idle_deg_inside") if _has(m, "idle_deg_inside") else "-",
-            "-",
-        )
-    )
-    rows.append(
-        (
-            "s/d error of the plan, rhc against no dispatch",
-            "-45%",
-            _pct(m, "rhc", "mismatch_plan_mean"),
-            _road(road, "rhc", "mismatch_plan"),
-        )
-    )
-    rows.append(
-        (
-            "s/d error realised, rhc against no dispatch",
-            "(not reported)",
-            _pct(m, "rhc", "mismatch_realised_mean"),
-            "-",
-        )
-    )
-    rows.append(
-        (
-            "idle distance, nearest (no rebalancing in the replay) against the traces",
-            "-",
-            _pct(m, "nearest", "idle_deg"),
-            _road(road, "nearest", "idle_km"),
-        )
-    )
-    e = _group(results, ["historical", "rhc", "rhc-robust"])
-    rows += [
-        (
-            "event day: s/d, rhc-robust against rhc",
-            "-25%",
-            _pct(e, "rhc-robust", "mismatch_plan_mean", "rhc"),
-            "-",
-        ),
-        (
-            "event day: s/d, rhc-robust against no dispatch",
-            "-46%",
-            _pct(e, "rhc-robust", "mismatch_plan_mean"),
-            "-",
-        ),
-        (
-            "event day: s/d, rhc against no dispatch",
-            "-28%",
-            _pct(e, "rhc", "mismatch_plan_mean"),
-            "-",
-        ),
-    ]
+    for specs, group in (
+        (METHOD_CLAIMS, _group(results, ["historical", "rhc"])),
+        (EVENT_CLAIMS, _group(results, ["historical", "rhc", "rhc-robust"])),
+    ):
+        for claim, paper, label, metric, against, road_metric in specs:
+            replay = _pct(group, label, metric, against) if _has(group, metric) else "-"
+            on_road = _road(road, label, road_metric) if road_metric else "-"
+            rows.append((claim, paper, replay, on_road))
     return rows
 
 
