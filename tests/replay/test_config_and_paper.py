@@ -43,21 +43,18 @@ def test_bad_replay_scenarios_are_one_line_errors(tmp_path, dispatchers, message
         load_replay(_write(tmp_path, BASE + dispatchers))
 
 
-def test_the_replay_clock_and_window_are_checked(tmp_path):
-    text = BASE.replace("replay: {dates: [2008-05-20]}", "replay: {step_s: 70}") + "  - {kind: rhc}"
-    with pytest.raises(ConfigError, match=r"whole number of replay\.step_s"):
-        load_replay(_write(tmp_path, text))
-    text = BASE.replace("{dates: [2008-05-20]}", "{begin_s: 3600, end_s: 60}") + "  - {kind: rhc}"
-    with pytest.raises(ConfigError, match=r"must be after replay\.begin_s"):
-        load_replay(_write(tmp_path, text))
-
-
-def test_the_replay_step_meets_the_ticks_and_the_shifts(tmp_path):
-    text = BASE.replace("{dates: [2008-05-20]}", "{step_s: 600}") + "  - {kind: nearest}"
-    with pytest.raises(ConfigError, match=r"shorter than history\.gap_s"):
-        load_replay(_write(tmp_path, text))
-    text = BASE.replace("{dates: [2008-05-20]}", "{begin_s: 30}") + "  - {kind: nearest}"
-    with pytest.raises(ConfigError, match=r"whole number of replay\.step_s \(60 s\), so that"):
+@pytest.mark.parametrize(
+    ("replay", "dispatcher", "message"),
+    [
+        ("{step_s: 70}", "rhc", r"whole number of replay\.step_s"),
+        ("{begin_s: 3600, end_s: 60}", "rhc", r"must be after replay\.begin_s"),
+        ("{step_s: 600}", "nearest", r"shorter than history\.gap_s"),
+        ("{begin_s: 30}", "nearest", r"whole number of replay\.step_s \(60 s\), so that"),
+    ],
+)
+def test_the_replay_clock_meets_the_ticks_and_the_shifts(tmp_path, replay, dispatcher, message):
+    text = BASE.replace("{dates: [2008-05-20]}", replay) + f"  - {{kind: {dispatcher}}}"
+    with pytest.raises(ConfigError, match=message):
         load_replay(_write(tmp_path, text))
 
 
