@@ -31,7 +31,7 @@ import pandas as pd
 from pydantic import ValidationError
 from tqdm import tqdm
 
-from rhcsumo.config.dispatchers import RHC_KINDS, dispatcher_label
+from rhcsumo.config.dispatchers import dispatcher_label
 from rhcsumo.config.loading import (
     apply_override,
     format_validation_error,
@@ -301,7 +301,3 @@ def _slice(records: pd.DataFrame, date: str, rep: Any, gap_s: float) -> pd.DataF
 
 def _plain(params: dict[str, Any]) -> dict[str, Any]:
     return {k: (json.dumps(v) if isinstance(v, list | dict) else v) for k, v in params.items()}
-
-
-def rhc_labels(scenario: ReplayScenario) -> list[str]:
-    return [dispatcher_label(d) for d in scenario.dispatchers if d.kind in RHC_KINDS]

@@ -290,7 +290,7 @@ def replay_method(
         "idle_by_hour": idle_by_hour(legs, day.begin_s, day.end_s),
     }
     both = (legs["from_region"] >= 0) & (legs["to_region"] >= 0)
-    summary = _summary(tables, day, t2, float(legs.loc[both, "deg"].sum()))
+    summary = _summary(tables, day, float(legs.loc[both, "deg"].sum()))
     summary["wall_time_s"] = time.perf_counter() - started
     if planner is not None:
         summary.update(planner.summary())
@@ -337,17 +337,13 @@ def historical_method(
         sums = np.bincount(hour - hours[0], weights=pairs[unit].to_numpy(), minlength=hours.size)
         by_hour[f"idle_{unit}"] = sums[: hours.size]
     tables = {**ticks.tables(), "idle_by_hour": by_hour}
-    inside = (
-        pairs["deg"].to_numpy()[pairs["inside"].to_numpy(bool)].sum() if "inside" in pairs else 0
-    )
-    summary = _summary(tables, day, t2, float(inside))
+    inside = pairs.loc[pairs["inside"].to_numpy(bool), "deg"].sum()  # both records in regions
+    summary = _summary(tables, day, float(inside))
     summary["wall_time_s"] = time.perf_counter() - started
     return DayResult("historical", day.date, tables, summary)
 
 
-def _summary(
-    tables: dict[str, pd.DataFrame], day: ReplayDay, t2: float, inside: float
-) -> dict[str, Any]:
+def _summary(tables: dict[str, pd.DataFrame], day: ReplayDay, inside: float) -> dict[str, Any]:
     """``inside``: the idle degrees driven with both ends inside the regions."""
     ticks, by_hour = tables["ticks"], tables["idle_by_hour"]
     slots = max(len(ticks), 1)
