@@ -141,8 +141,8 @@ def test_a_failed_run_does_not_stop_the_other_runs_of_a_sweep(tmp_path: Path):
 
 
 def test_sigterm_during_a_run_writes_what_was_recorded_as_interrupted(tmp_path: Path):
-    # ten simulated days: far longer than the second the test waits, even on an idle machine
-    longer = GRID_RHC.replace("end_s: 1200", "end_s: 864000")
+    # ten simulated hours, interrupted a second after SUMO starts
+    longer = GRID_RHC.replace("end_s: 1200", "end_s: 36000")
     scenario = write_scenario(tmp_path, longer + f"output: {{folder: {tmp_path / 'out'}}}\n")
     proc = start_cli("run", str(scenario), "--no-progress")
     # SUMO writes tripinfo.xml when it starts: from then on the loop records a row every 30 s
@@ -155,7 +155,7 @@ def test_sigterm_during_a_run_writes_what_was_recorded_as_interrupted(tmp_path: 
     s = json.loads((run / "summary.json").read_text())
     assert s["status"] == "interrupted"
     steps = pd.read_parquet(run / "steps.parquet")
-    assert 0 < len(steps) and steps["time_s"].max() < 864000
+    assert 0 < len(steps) and steps["time_s"].max() < 36000
 
 
 # ----------------------------------------------------------------------------- reproducibility
