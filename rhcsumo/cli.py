@@ -164,6 +164,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     import tempfile
 
     from rhcsumo.config.dispatchers import dispatcher_label
+    from rhcsumo.config.limits import road_estimates, summary
     from rhcsumo.config.loading import load_scenario
     from rhcsumo.control.registry import make_dispatcher
     from rhcsumo.experiment.batch import network_file_for
@@ -197,6 +198,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     )
     for line in model.lines[:1]:
         print(line)
+    print(f"estimated: {summary(road_estimates(scenario))}")
     reps = scenario.replications
     if reps is not None and reps.count > 1:
         dates = ", ".join(reps.dates) if reps.dates else "demand.date"

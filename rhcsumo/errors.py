@@ -5,6 +5,21 @@ The CLI prints ``str(error)`` on one line and exits non-zero; ``--debug`` shows 
 
 from __future__ import annotations
 
+from typing import Any
+
+# How much of a user's input a message may quote: a value from a file (or an alias that
+# expands to a huge one) is clipped so that the error stays one readable line.
+MAX_QUOTED = 100
+
+
+def clip(value: Any, limit: int = MAX_QUOTED, quote: bool = True) -> str:
+    """``repr(value)`` (``str`` without ``quote``), cut to about ``limit`` characters with the
+    length of what was cut."""
+    text = repr(value) if quote else str(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[: limit - 1]}… ({len(text):,} characters)"
+
 
 class RhcsumoError(Exception):
     """Root of every error this package raises on purpose."""

@@ -55,7 +55,7 @@ class CruiseDispatcherConfig(_Strict):
 
     kind: Literal["cruise"]
     name: str | None = Field(None, pattern=_NAME)
-    hail_radius_m: float = Field(200.0, gt=0)
+    hail_radius_m: float = Field(200.0, gt=0, le=100_000)
 
 
 class SumoGreedyDispatcherConfig(_Strict):
@@ -90,15 +90,15 @@ class RhcDispatcherConfig(_Strict):
     kind: Literal["rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust"]
     name: str | None = Field(None, pattern=_NAME)
     horizon_steps: int = Field(2, ge=1, le=24)
-    alpha_m: float = Field(3000.0, gt=0)
-    beta_per_km: float = Field(0.005, ge=0)
+    alpha_m: float = Field(3000.0, gt=0, le=1_000_000)
+    beta_per_km: float = Field(0.005, ge=0, le=1e6)
     solver: Literal["clarabel", "highs"] = "clarabel"
     match_across_regions: bool = True
-    time_budget_s: float | None = Field(None, gt=0)
+    time_budget_s: float | None = Field(None, gt=0, le=86_400)
     # the trace replay's knobs (it plans in degrees of longitude and latitude, as the paper);
     # a SUMO run refuses them
-    alpha_deg: float | None = Field(None, gt=0, exclude_if=lambda v: v is None)
-    beta_per_deg: float | None = Field(None, ge=0, exclude_if=lambda v: v is None)
+    alpha_deg: float | None = Field(None, gt=0, le=10, exclude_if=lambda v: v is None)
+    beta_per_deg: float | None = Field(None, ge=0, le=1e8, exclude_if=lambda v: v is None)
 
 
 class HistoricalDispatcherConfig(_Strict):

@@ -25,7 +25,7 @@ from pydantic import (
 from rhcsumo.config.dispatchers import RENAMED_KINDS, DispatcherConfig
 from rhcsumo.config.scenario import HistoryScenario, Scenario
 from rhcsumo.config.sections import DemandConfig
-from rhcsumo.errors import ConfigError
+from rhcsumo.errors import ConfigError, clip
 
 # ----------------------------------------------------------------------------- loading
 
@@ -109,14 +109,20 @@ def _describe(error: dict[str, Any], model: type[BaseModel] | None = None) -> st
             ("demand", _DEMAND_KINDS) if where == "demand" else ("dispatcher", _DISPATCHER_KINDS)
         )
         current = ", ".join(k for k in kinds if k not in RENAMED_KINDS)
-        return f"{where}: unknown {what} kind {tag!r}; choose one of: {current}"
+        return f"{where}: unknown {what} kind {clip(tag)}; choose one of: {current}"
     if kind == "missing":
         return f"{where}: required key is missing"
     message = str(error["msg"])
     for pattern, replacement in _MESSAGE_REWRITES:
         message = pattern.sub(replacement, message)
     got = error.get("input")
-    shown = "" if kind.startswith("value_error") or isinstance(got, dict) else f" (got {got!r})"
+    shown = "" if kind.startswith("value_error") or isinstance(got, dict) else f" (got {clip(got)})"
+    if kind == "bool_type" and isinstance(got, str):
+        shown += "; write true or false"
+    elif kind in ("float_type", "int_type") and isinstance(got, str) and ":" in got:
+        shown += "; give seconds as a number (17:00 is 61200)"
+    elif kind == "int_type" and isinstance(got, float) and got.is_integer() and abs(got) < 1e18:
+        shown += f"; a whole number is written without a dot or exponent: {int(got)}"
     if where == "(top level)":
         return f"{message}{shown}"
     return f"{where}: {message}{shown}"
@@ -139,24 +145,29 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
     """Split ``a.b.0.c=VALUE`` into its key path and a YAML-parsed value."""
     if "=" not in text:
         raise ConfigError(
-            f"--set {text!r}: expected KEY.PATH=VALUE, for example dispatch.period_s=300"
+            f"--set {clip(text)}: expected KEY.PATH=VALUE, for example dispatch.period_s=300"
         )
     key, raw = text.split("=", 1)
-    if not key or any(not part for part in key.split(".")):
-        raise ConfigError(f"--set {text!r}: empty key in the path {key!r}")
+    path = parse_key_path(key, f"--set {clip(text)}")
     try:
         value = load_yaml_text(raw) if raw.strip() else ""
     except yaml.YAMLError as exc:
         problem = yaml_problem(exc, raw)
-        raise ConfigError(f"--set {text!r}: the value is not valid YAML {problem}") from None
-    path: list[str | int] = [int(p) if p.isdigit() else p for p in key.split(".")]
+        raise ConfigError(f"--set {clip(text)}: the value is not valid YAML {problem}") from None
     return path, value
+
+
+def parse_key_path(key: str, source: str) -> list[str | int]:
+    """``a.b.0.c`` as its parts (digits as list indices); ``source`` starts the error."""
+    if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"{source}: empty key in the path {clip(key)}")
+    return [int(p) if p.isdigit() else p for p in key.split(".")]
 
 
 def apply_override(data: dict[str, Any], text: str) -> dict[str, Any]:
     """Return a copy of the raw scenario mapping with one ``--set`` override applied."""
     path, value = parse_override(text)
-    return set_value(data, path, value, f"--set {text!r}")
+    return set_value(data, path, value, f"--set {clip(text)}")
 
 
 def _item_label(item: Any) -> str | None:
@@ -188,7 +199,7 @@ def _list_item(node: list[Any], part: str | int, where: str, parent: Any, source
         renamed = RENAMED_KINDS.get(str(part))
         if renamed is not None and renamed in labels:
             raise ConfigError(
-                f"{source}: {where}: no dispatcher named {part!r}: kind {part} was renamed "
+                f"{source}: {where}: no dispatcher named {clip(part)}: kind {part} was renamed "
                 f"{renamed}, name it dispatchers.{renamed} (have: {known})"
             )
         if isinstance(part, int):
@@ -197,7 +208,7 @@ def _list_item(node: list[Any], part: str | int, where: str, parent: Any, source
                 f"list is reordered; name it instead (one of: {known}), e.g. "
                 f"dispatchers.{labels[part] if 0 <= part < len(labels) else labels[0]}"
             )
-        raise ConfigError(f"{source}: {where}: no dispatcher named {part!r} (have: {known})")
+        raise ConfigError(f"{source}: {where}: no dispatcher named {clip(part)} (have: {known})")
     raise ConfigError(f"{source}: {where} is not an index of a list of {len(node)}")
 
 
@@ -234,9 +245,54 @@ def set_value(
     return result
 
 
+# YAML 1.1, which PyYAML reads, has scalars that mean something else than they say: ``1e3``
+# (no dot) is text, ``010`` is 8, ``17:00`` is 1020 and ``no`` is false. A scenario reads
+# them as YAML 1.2's core schema does: ``1e3`` is a number, ``010`` is 10, and ``17:00`` and
+# ``no`` stay text (a key that wants a number or true/false then says so). ``1_000`` and
+# ``0x10`` still read as numbers.
+_BOOL = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+_INT = re.compile(r"^(?:[-+]?[0-9][0-9_]*|0x[0-9a-fA-F_]+|0o[0-7_]+|0b[01_]+)$")
+_FLOAT = re.compile(
+    r"^(?:[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?"
+    r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+)
+# How many values a file may expand to through its aliases (*name): far more than any
+# scenario, far less than an "entity expansion" file of nested aliases needs.
+MAX_YAML_VALUES = 100_000
+_REPLACED = ("bool", "int", "float")  # the resolvers replaced by the three above
+
+
 class _ScenarioLoader(yaml.SafeLoader):
-    """YAML's safe loader, except that a date-like scalar that is no date (``2008-13-01``)
-    stays text, so that validation names its key instead of the parser failing."""
+    """YAML's safe loader with YAML 1.2's numbers and booleans (above); a date-like scalar
+    that is no date (``2008-13-01``) stays text, so that validation names its key instead of
+    the parser failing; a key given twice in one mapping is an error naming both lines."""
+
+    yaml_implicit_resolvers: typing.ClassVar[dict[str, list[Any]]] = {
+        first: [(tag, regexp) for tag, regexp in resolvers if not tag.endswith(_REPLACED)]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        first_line: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # keys merged in from an anchor may be overridden
+            key = self.construct_object(key_node, deep=True)
+            try:
+                seen = key in first_line
+            except TypeError:
+                continue  # an unhashable key: the safe loader says so
+            line = key_node.start_mark.line + 1
+            if seen:
+                raise yaml.constructor.ConstructorError(
+                    None,
+                    None,
+                    f"key {clip(key)} is given twice, at line {first_line[key]} and at line "
+                    f"{line}; keep one",
+                    key_node.start_mark,
+                )
+            first_line[key] = line
+        return super().construct_mapping(node, deep=deep)
 
 
 def _timestamp_or_text(loader: yaml.SafeLoader, node: yaml.Node) -> Any:
@@ -246,12 +302,81 @@ def _timestamp_or_text(loader: yaml.SafeLoader, node: yaml.Node) -> Any:
         return loader.construct_scalar(node)
 
 
+def _int(loader: yaml.SafeLoader, node: yaml.Node) -> int | str:
+    text = str(loader.construct_scalar(node))
+    digits = text.replace("_", "").lstrip("+-")
+    base = {"0x": 16, "0o": 8, "0b": 2}.get(digits[:2], 10)
+    try:
+        value = int(digits[2:] if base != 10 else digits, base)
+    except ValueError:  # only underscores after 0x: text, which a number key refuses
+        return text
+    return -value if text.startswith("-") else value
+
+
+def _float(loader: yaml.SafeLoader, node: yaml.Node) -> float | str:
+    try:
+        return yaml.SafeLoader.construct_yaml_float(loader, node)
+    except ValueError:  # "._": text, which a number key refuses
+        return str(loader.construct_scalar(node))
+
+
 _ScenarioLoader.add_constructor("tag:yaml.org,2002:timestamp", _timestamp_or_text)
+_ScenarioLoader.add_constructor("tag:yaml.org,2002:int", _int)
+_ScenarioLoader.add_constructor("tag:yaml.org,2002:float", _float)
+for _tag, _pattern, _first in (
+    ("bool", _BOOL, "tTfF"),
+    ("int", _INT, "-+0123456789"),
+    ("float", _FLOAT, "-+0123456789."),
+):
+    _ScenarioLoader.add_implicit_resolver(f"tag:yaml.org,2002:{_tag}", _pattern, list(_first))
+
+
+def _expanded_size(root: yaml.Node) -> int:
+    """How many values the document holds once its aliases are expanded (each alias counts
+    its whole subtree again); a YAMLError if an alias holds itself."""
+    sizes: dict[int, int] = {}
+    on_path: set[int] = set()
+
+    def size(node: yaml.Node) -> int:
+        key = id(node)
+        if key in sizes:
+            return sizes[key]
+        if key in on_path:
+            raise yaml.composer.ComposerError(
+                None, None, "an alias refers to the value that holds it", node.start_mark
+            )
+        on_path.add(key)
+        total = 1
+        if isinstance(node, yaml.MappingNode):
+            total += sum(size(k) + size(v) for k, v in node.value)
+        elif isinstance(node, yaml.SequenceNode):
+            total += sum(size(child) for child in node.value)
+        on_path.discard(key)
+        sizes[key] = min(total, MAX_YAML_VALUES + 1)
+        return sizes[key]
+
+    return size(root)
 
 
 def load_yaml_text(text: str) -> Any:
-    """Parse YAML text as a scenario reads it (safe; impossible dates stay text)."""
-    return yaml.load(text, Loader=_ScenarioLoader)
+    """Parse YAML text as a scenario reads it (safe; YAML 1.2 numbers; impossible dates stay
+    text; a repeated key, or aliases that expand past :data:`MAX_YAML_VALUES`, is an error)."""
+    loader = _ScenarioLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        if _expanded_size(node) > MAX_YAML_VALUES:
+            raise yaml.composer.ComposerError(
+                None,
+                None,
+                f"the file expands to more than {MAX_YAML_VALUES:,} values through its aliases "
+                "(*name); write the values out instead",
+                node.start_mark,
+            )
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
 
 
 def yaml_problem(exc: yaml.YAMLError, text: str = "") -> str:

@@ -22,6 +22,7 @@ from rhcsumo.config.dispatchers import (
     check_unique_labels,
     dispatcher_label,
 )
+from rhcsumo.config.limits import MAX_RUNS, check, replay_estimates
 from rhcsumo.config.scenario import HistoryScenario
 
 REPLAY_KINDS = ("historical", "nearest", *RHC_KINDS)
@@ -48,10 +49,10 @@ class ReplaySection(_Strict):
     dates: list[LocalDate] | Literal["weekdays", "weekend"] = "weekdays"
     begin_s: float = Field(0.0, ge=0, le=86_400)
     end_s: float = Field(86_400.0, gt=0, le=86_400)
-    step_s: float = Field(60.0, gt=0, le=3600)
+    step_s: float = Field(60.0, ge=1, le=3600)
     speed_kmh: float = Field(20.0, gt=0, le=200)
-    max_wait_s: float = Field(900.0, gt=0)
-    return_home_beyond_km: float = Field(3.0, ge=0)
+    max_wait_s: float = Field(900.0, gt=0, le=86_400)
+    return_home_beyond_km: float = Field(3.0, ge=0, le=1000)
     seed: int = Field(0, ge=0, lt=2**31)
 
     @model_validator(mode="after")
@@ -64,6 +65,8 @@ class ReplaySection(_Strict):
             raise ValueError("replay.dates is empty; give days, weekdays or weekend")
         if isinstance(self.dates, list) and len(set(self.dates)) != len(self.dates):
             raise ValueError("replay.dates repeats a day")
+        if isinstance(self.dates, list) and len(self.dates) > MAX_RUNS:
+            raise ValueError(f"replay.dates lists {len(self.dates):,} days; at most {MAX_RUNS:,}")
         return self
 
 
@@ -119,6 +122,7 @@ class ReplayScenario(HistoryScenario):
                     f"dispatch.period_s ({t2:g} s, t2) must divide history.slot_s ({t1} s, t1) "
                     "for the RHC"
                 )
+        check(replay_estimates(self))
         return self
 
     def rhc_units(self, d: RhcDispatcherConfig) -> tuple[float, float]:

@@ -20,6 +20,7 @@ from rhcsumo.config.dispatchers import (
     check_unique_labels,
     dispatcher_label,
 )
+from rhcsumo.config.limits import check, road_estimates
 from rhcsumo.config.sections import (
     BackgroundConfig,
     DemandConfig,
@@ -136,6 +137,7 @@ class Scenario(HistoryScenario):
                 )
         self._check_rhc_period()
         self._check_replications()
+        check(road_estimates(self))
         return self
 
     def _check_replications(self) -> None:

@@ -26,18 +26,21 @@ from rhcsumo.config.base import (
     _check_lonlat_box,
     _Strict,
 )
+from rhcsumo.config.limits import DAY_S, MAX_RUNS, MAX_SIMULATED_S
 
 
 class SimulationConfig(_Strict):
     """The SUMO clock and process options."""
 
-    begin_s: float = Field(0.0, ge=0)
-    end_s: float = Field(gt=0)
+    begin_s: float = Field(0.0, ge=0, le=MAX_SIMULATED_S)
+    end_s: float = Field(gt=0, le=MAX_SIMULATED_S)
     step_length_s: float = Field(1.0, gt=0, le=10)
     seed: int = Field(42, ge=0, lt=2**31)
-    sumo_options: list[str] = Field(default_factory=list)
+    sumo_options: list[Annotated[str, Field(max_length=1000)]] = Field(
+        default_factory=list, max_length=200
+    )
     gui: bool = False
-    progress_interval_s: float = Field(60.0, gt=0)
+    progress_interval_s: float = Field(60.0, gt=0, le=MAX_SIMULATED_S)
 
     @model_validator(mode="after")
     def _end_after_begin(self) -> SimulationConfig:
@@ -85,6 +88,9 @@ class NetworkConfig(_Strict):
         return self
 
 
+# requests per region and hour: far above a city's busiest zone (New York's busiest taxi zone
+# sees about 2,000 pickups an hour)
+MAX_RATE = 100_000
 DEFAULT_GRID = (4, 4)  # the paper's 16 regions
 REGION_KINDS = ("grid", "geojson", "kmeans", "zones", "h3")
 H3_RESOLUTIONS = (4, 10)  # about 1,770 km^2 to 0.015 km^2 a hexagon
@@ -217,7 +223,7 @@ class FleetConfig(_Strict):
 
     size: int = Field(ge=1, le=100_000)
     placement: Literal["uniform", "per-region", "trace"] = "uniform"
-    per_region: list[Annotated[int, Field(ge=0)]] | None = None
+    per_region: list[Annotated[int, Field(ge=0, le=100_000)]] | None = None
     person_capacity: int = Field(4, ge=1, le=20)
     pickup_duration_s: float = Field(10.0, ge=0, le=3600)
     dropoff_duration_s: float = Field(30.0, ge=0, le=3600)
@@ -240,16 +246,21 @@ class PoissonDemandConfig(_Strict):
     """Synthetic Poisson requests: a rate per region per hour and a destination rule."""
 
     kind: Literal["poisson"] = "poisson"
-    rate_per_region_per_hour: float | list[Annotated[float, Field(ge=0)]] = Field(...)
+    rate_per_region_per_hour: float | list[Annotated[float, Field(ge=0, le=MAX_RATE)]] = Field(...)
     destination: Literal["uniform", "same-region", "other-region"] = "uniform"
-    min_trip_distance_m: float = Field(300.0, ge=0)
-    max_wait_s: float = Field(900.0, gt=0)
+    min_trip_distance_m: float = Field(300.0, ge=0, le=100_000)
+    max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
 
     @model_validator(mode="after")
     def _rate_non_negative(self) -> PoissonDemandConfig:
         rate = self.rate_per_region_per_hour
         if isinstance(rate, float) and rate < 0:
             raise ValueError(f"rate_per_region_per_hour must be >= 0 (got {rate:g})")
+        if isinstance(rate, float) and rate > MAX_RATE:
+            raise ValueError(
+                f"rate_per_region_per_hour must be <= {MAX_RATE:,} requests per region and hour "
+                f"(got {rate:g})"
+            )
         return self
 
     def rates(self, n_regions: int) -> list[float]:
@@ -267,7 +278,7 @@ class TraceDemandConfig(_Strict):
     date: LocalDate
     fallback: Literal["model", "error"] = "model"
     max_snap_m: float = Field(150.0, gt=0, le=5000)
-    max_wait_s: float = Field(900.0, gt=0)
+    max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
 
 
 class ModelDemandConfig(_Strict):
@@ -276,7 +287,7 @@ class ModelDemandConfig(_Strict):
 
     kind: Literal["model"]
     date: LocalDate
-    max_wait_s: float = Field(900.0, gt=0)
+    max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
 
 
 def _demand_kind(value: Any) -> str | None:
@@ -300,9 +311,11 @@ class BackgroundConfig(_Strict):
     weekday shape) and ``scale``. Scale 0 (the default) disables it."""
 
     scale: float = Field(0.0, ge=0, le=100)
-    vehicles_per_hour: float = Field(2000.0, ge=0)
-    profile: list[Annotated[float, Field(ge=0)]] | None = Field(None, min_length=24, max_length=24)
-    min_distance_m: float = Field(300.0, ge=0)
+    vehicles_per_hour: float = Field(2000.0, ge=0, le=1_000_000)
+    profile: list[Annotated[float, Field(ge=0, le=100)]] | None = Field(
+        None, min_length=24, max_length=24
+    )
+    min_distance_m: float = Field(300.0, ge=0, le=100_000)
 
 
 class DispatchConfig(_Strict):
@@ -312,8 +325,8 @@ class DispatchConfig(_Strict):
     measured; ``matching_period_s`` is how often open requests are matched to taxis.
     """
 
-    period_s: float = Field(600.0, gt=0)
-    matching_period_s: float = Field(30.0, gt=0)
+    period_s: float = Field(600.0, gt=0, le=DAY_S)
+    matching_period_s: float = Field(30.0, gt=0, le=DAY_S)
     # The paper's assumption: a repositioned taxi follows its order. It is not matched to a
     # request until it reaches its station, unless this is true (interceptions are counted
     # either way: ``repositions.parquet``).
@@ -331,7 +344,7 @@ class ReplicationsConfig(_Strict):
     differences are taken against; default ``nearest`` if there is one, else the first
     dispatcher that is not ``historical``. One date and one seed is a single run."""
 
-    dates: list[LocalDate] | None = Field(None, min_length=1)
+    dates: list[LocalDate] | None = Field(None, min_length=1, max_length=MAX_RUNS)
     seeds: int = Field(1, ge=1, le=1000)
     baseline: str | None = Field(None, min_length=1)
 
@@ -381,17 +394,19 @@ class HistoryConfig(_Strict):
     """
 
     traces: ScenarioPath = Field(default_factory=lambda: DEFAULT_TRACES)
-    taxis: list[str] | None = Field(None, min_length=1)
+    taxis: list[str] | None = Field(None, min_length=1, max_length=100_000)
     cache_dir: ScenarioPath | None = Field(default_factory=lambda: PROJECT_ROOT / ".cache")
     area: list[float] = Field(default_factory=lambda: list(_bay_area()), min_length=4, max_length=4)
-    gap_s: float = Field(600.0, gt=0)
+    gap_s: float = Field(600.0, gt=0, le=DAY_S)
     slot_s: int = Field(3600, gt=0, le=86_400)
     mobility_slot_s: int | None = Field(None, gt=0, le=86_400)
     bootstrap: int = Field(1000, ge=1, le=100_000)
     seed: int = Field(0, ge=0, lt=2**31)
     min_day_share: float = Field(0.75, ge=0, le=1)
     cross_validate: bool = True
-    exclude_dates: list[LocalDate] | None = Field(None, min_length=1, exclude_if=_unset)
+    exclude_dates: list[LocalDate] | None = Field(
+        None, min_length=1, max_length=10_000, exclude_if=_unset
+    )
     model: Literal["auto", "leave-day-out"] | ScenarioPath | None = None
     fallback_model: ScenarioPath | None = Field(None, exclude_if=_unset)
 

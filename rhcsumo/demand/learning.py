@@ -31,6 +31,7 @@ from tqdm import tqdm
 
 from rhcsumo.config.base import SF_CITY_BOX
 from rhcsumo.config.dispatchers import RHC_KINDS
+from rhcsumo.config.limits import check_sizes, model_estimates
 from rhcsumo.config.scenario import HistoryScenario
 from rhcsumo.config.sections import MODEL_KINDS
 from rhcsumo.demand import history
@@ -138,6 +139,7 @@ def learn_demand(
     table and its summary (a cached model needs neither)."""
     cfg = scenario.history
     t2 = scenario.mobility_slot_s()
+    check_sizes(model_estimates(scenario, scenario.regions.n))
     started = time.perf_counter()
     area = replay_area(scenario)
     traces: Traces = load_traces(

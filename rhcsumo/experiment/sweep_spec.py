@@ -35,6 +35,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import date, datetime
@@ -43,9 +44,10 @@ from typing import Any
 
 import numpy as np
 
-from rhcsumo.config.loading import parse_override, read_yaml, set_value, validate_scenario
+from rhcsumo.config.limits import MAX_RUNS
+from rhcsumo.config.loading import parse_key_path, read_yaml, set_value, validate_scenario
 from rhcsumo.config.scenario import Scenario
-from rhcsumo.errors import ConfigError
+from rhcsumo.errors import ConfigError, clip
 
 MODES = ("product", "zip")
 
@@ -85,15 +87,25 @@ def axis_values(key: str, spec: Any, source: str) -> list[Any]:
             f"{where}: a range is {{start, stop, step}} or {{start, stop, num}} (got {spec})"
         )
     start, stop = spec["start"], spec["stop"]
+    for name in ("start", "stop", "step", "num"):
+        value = spec.get(name, 1)
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            raise ConfigError(f"{where}: {name} must be a finite number (got {clip(value)})")
     if "num" in spec:
         num = spec["num"]
         if not isinstance(num, int) or num < 1:
             raise ConfigError(f"{where}: num must be an integer >= 1 (got {num!r})")
+        _check_runs(num, where)
         values = np.linspace(start, stop, num)
     else:
         step = spec.get("step", 1)
         if step == 0 or (stop - start) * step < 0:
             raise ConfigError(f"{where}: step {step} never gets from {start} to {stop}")
+        _check_runs(math.ceil((stop - start) / step), where)
         values = np.arange(start, stop, step)
         if values.size == 0:
             raise ConfigError(f"{where}: the range is empty")
@@ -101,6 +113,15 @@ def axis_values(key: str, spec: Any, source: str) -> list[Any]:
     if integral and "num" not in spec:
         return [int(v) for v in values]
     return [float(v) for v in values]
+
+
+def _check_runs(count: int, where: str) -> None:
+    """ConfigError when an axis, or the axes together, make more runs than a command may."""
+    if count > MAX_RUNS:
+        raise ConfigError(
+            f"{where}: {count:,} runs, more than the limit of {MAX_RUNS:,}; split the sweep "
+            "into parts"
+        )
 
 
 def combinations(axes: dict[str, list[Any]], mode: str) -> list[dict[str, Any]]:
@@ -138,14 +159,16 @@ def expand(
     if not isinstance(axes, dict) or not axes:
         raise ConfigError(f"{source}: axes must be a mapping of key paths to values")
     values = {key: axis_values(key, spec, source) for key, spec in axes.items()}
+    paths = {key: parse_key_path(key, f"{source}: axes.{clip(key)}") for key in values}
+    if mode == "product":
+        _check_runs(math.prod(len(v) for v in values.values()), f"{source}: the axes together")
     runs: list[Run] = []
     seen: dict[str, dict[str, Any]] = {}
     for params in combinations(values, mode):
         data = base
         for key, value in params.items():
-            path, _ = parse_override(f"{key}=0")
-            data = set_value(data, path, value, f"{source}: axes.{key}")
-        label = ", ".join(f"{k}={v}" for k, v in params.items())
+            data = set_value(data, paths[key], value, f"{source}: axes.{key}")
+        label = ", ".join(f"{k}={clip(v, 40, quote=False)}" for k, v in params.items())
         scenario = validate(data, f"{source} (run {label})", base_dir)
         rid = run_id(scenario)
         if rid in seen:
@@ -155,6 +178,8 @@ def expand(
             )
         seen[rid] = params
         runs.append(Run(params, scenario, rid))
+    total = sum(len(run.scenario.dispatchers) for run in runs)
+    _check_runs(total, f"{source}: {len(runs):,} variants x their dispatchers")
     return runs
 
 
@@ -182,6 +207,6 @@ def read_sweep(path: str | Path) -> tuple[dict[str, Any], Any, str, Path]:
     if not isinstance(fixed, dict):
         raise ConfigError(f"{path}: set must be a mapping of key paths to values")
     for key, value in fixed.items():
-        key_path, _ = parse_override(f"{key}=0")
+        key_path = parse_key_path(key, f"{path}: set.{clip(key)}")
         base = set_value(base, key_path, value, f"{path}: set.{key}")
     return base, data["axes"], data.get("mode", "product"), base_path.parent

@@ -70,7 +70,7 @@ def test_every_field_of_every_model_is_in_the_page() -> None:
 
 def test_rows_show_types_defaults_and_constraints() -> None:
     text = reference.render()
-    assert "| `end_s` | number | required | > 0 |" in text
+    assert "| `end_s` | number | required | > 0, <= 2678400 |" in text
     assert "| `seed` | integer | `42` | >= 0, < 2147483648 |" in text
     assert "| `grid` | list of integer or null | `null` | length 2, each >= 1, each <= 50 |" in text
     assert "| `solver` | text | `clarabel` | one of `clarabel`, `highs` |" in text
