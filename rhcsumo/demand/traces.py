@@ -12,14 +12,26 @@ sorted by time per taxi.
 Nothing is dropped silently. A line is rejected, counted by kind and sampled as ``file:line``
 when it
 
-- ``field_count``: does not have exactly four whitespace-separated fields (a blank line has 0);
+- ``blank``: is empty or only white space;
+- ``header``: has no field that is a number (a column header such as ``lat lon occupancy
+  time``);
+- ``field_count``: does not have exactly four whitespace-separated fields;
 - ``not_a_number``: has a field that is not a finite number, or a time that is not a 64-bit
   integer;
 - ``occupancy``: has an occupancy other than 0 or 1;
+- ``time_in_milliseconds``: has a time that is a plausible Unix time in milliseconds (or
+  microseconds), not seconds;
+- ``time_out_of_range``: has a time before 1990 or from 2100 on, in seconds or any such unit;
+- ``swapped_lat_lon``: lies outside the valid area, but inside it with latitude and longitude
+  swapped (the columns are latitude first);
 - ``outside_area``: lies outside the valid area (by default a generous box around the San
   Francisco Bay: GPS glitches in the data land in Mexico and Canada);
 - ``duplicate_time``: repeats the time of an earlier valid record of the same taxi (the first
   one in file order is kept).
+
+Files in the folder that are not named ``new_<cabid>.txt[.gz]`` are counted as ignored, with
+samples. A trace file that is a folder, a broken symbolic link or a loop of links, and a folder
+that cannot be listed, are errors naming the path.
 
 The parsed records are cached as Parquet under a key made of every input file's name, size and
 modification time, the loader version and the valid area, so a changed file invalidates the cache.
@@ -27,6 +39,7 @@ modification time, the loader version and the valid area, so a changed file inva
 
 from __future__ import annotations
 
+import errno
 import gzip
 import hashlib
 import json
@@ -52,12 +65,32 @@ from rhcsumo.errors import TraceError, TracesMissingError
 log = logging.getLogger(__name__)
 
 # Bump when parsing or validation changes: old caches then no longer match.
-LOADER_VERSION = 2  # 2: lines end at \n only, no quoting, times within 64 bits
+LOADER_VERSION = 3  # 3: blank, header, time unit and range, swapped lat/lon kinds
 
 # (lon_min, lat_min, lon_max, lat_max): the San Francisco Bay Area, generously.
 BAY_AREA = (-123.5, 36.5, -121.0, 39.0)
 
-BAD_KINDS = ("field_count", "not_a_number", "occupancy", "outside_area", "duplicate_time")
+BAD_KINDS = (
+    "blank",
+    "header",
+    "field_count",
+    "not_a_number",
+    "occupancy",
+    "time_in_milliseconds",
+    "time_out_of_range",
+    "swapped_lat_lon",
+    "outside_area",
+    "duplicate_time",
+)
+# What each kind of rejected line most likely means, for the report.
+BAD_HINTS = {
+    "header": "a column header",
+    "time_in_milliseconds": "times in milliseconds, not the seconds the format has",
+    "time_out_of_range": "times before 1990 or after 2100",
+    "swapped_lat_lon": "longitude first: the format is latitude longitude occupancy time",
+}
+# Unix seconds a GPS trace may have: 1990-01-01 to 2100-01-01.
+TIME_RANGE_S = (631_152_000, 4_102_444_800)
 SAMPLES_PER_KIND = 5
 
 RECORD_COLUMNS = ["taxi", "time", "lat", "lon", "occupied"]
@@ -78,6 +111,8 @@ class TraceReport:
     bad: dict[str, int] = field(default_factory=lambda: dict.fromkeys(BAD_KINDS, 0))
     samples: dict[str, list[str]] = field(default_factory=lambda: {k: [] for k in BAD_KINDS})
     from_cache: bool = False
+    ignored_files: int = 0  # files of the folder that are not trace files
+    ignored_samples: list[str] = field(default_factory=list)
 
     @property
     def rejected(self) -> int:
@@ -107,11 +142,40 @@ class TraceReport:
         ]
         for kind in BAD_KINDS:
             if self.bad[kind]:
-                out.append(f"  {kind}: {self.bad[kind]:,} (e.g. {', '.join(self.samples[kind])})")
+                hint = f", {BAD_HINTS[kind]}" if kind in BAD_HINTS else ""
+                out.append(
+                    f"  {kind}: {self.bad[kind]:,}{hint} (e.g. {', '.join(self.samples[kind])})"
+                )
+        if self.ignored_files:
+            out.append(
+                f"  ignored files: {self.ignored_files:,}, not named new_<cabid>.txt[.gz] (e.g. "
+                f"{', '.join(self.ignored_samples)})"
+            )
         return out
 
+    def unused_line(self) -> str | None:
+        """One line naming what was not used (rejected lines by kind, ignored files), or None."""
+        parts = [
+            f"{kind} {self.bad[kind]:,} (e.g. {self.samples[kind][0]}"
+            + (f"; {BAD_HINTS[kind]}" if kind in BAD_HINTS else "")
+            + ")"
+            for kind in BAD_KINDS
+            if self.bad[kind]
+        ]
+        if self.ignored_files:
+            parts.append(f"{self.ignored_files:,} other files (e.g. {self.ignored_samples[0]})")
+        if not parts:
+            return None
+        return (
+            f"traces {self.folder}: {self.rejected:,} of {self.lines:,} lines not used: "
+            + ", ".join(parts)
+        )
+
     def to_json(self) -> str:
-        data = {k: getattr(self, k) for k in ("folder", "files", "lines", "records")}
+        data = {
+            k: getattr(self, k)
+            for k in ("folder", "files", "lines", "records", "ignored_files", "ignored_samples")
+        }
         return json.dumps({**data, "bad": self.bad, "samples": self.samples})
 
     @classmethod
@@ -126,20 +190,57 @@ class TraceFile:
     path: Path
 
 
+def _entries(folder: Path) -> list[Path]:
+    """The folder's entries, sorted; TraceError naming it when it cannot be listed."""
+    try:
+        if folder.exists() and not folder.is_dir():
+            raise TraceError(
+                f"history.traces {folder} is a file; give the folder that holds the "
+                "new_<cabid>.txt[.gz] files"
+            )
+        if not folder.is_dir():
+            raise TracesMissingError(
+                f"trace folder not found: {folder} (the cabspotting traces, CRAWDAD "
+                "epfl/mobility, do not ship with rhcsumo: get them and set history.traces to "
+                "the folder that holds their new_<cabid>.txt[.gz] files)"
+            )
+        return sorted(folder.iterdir())
+    except OSError as exc:
+        raise TraceError(f"{folder}: cannot list the trace folder ({exc.strerror})") from None
+
+
+def _check_trace_entry(path: Path) -> None:
+    """TraceError naming a trace file's path when it is not a readable regular file."""
+    try:
+        if path.is_symlink() and not path.exists():
+            try:
+                path.resolve(strict=True)
+            except RuntimeError:
+                raise TraceError(f"{path}: a loop of symbolic links, not a trace file") from None
+            except OSError as exc:
+                if exc.errno == errno.ELOOP:
+                    raise TraceError(
+                        f"{path}: a loop of symbolic links, not a trace file"
+                    ) from None
+            raise TraceError(f"{path}: a broken symbolic link (to {os.readlink(path)})")
+        if path.is_dir():
+            raise TraceError(f"{path}: a folder, not a trace file; rename or remove it")
+        if not path.is_file():
+            raise TraceError(f"{path}: not a regular file (a device or pipe); remove it")
+    except OSError as exc:
+        raise TraceError(f"{path}: cannot read the trace file ({exc.strerror})") from None
+
+
 def find_trace_files(folder: Path, taxis: Sequence[str] | None = None) -> list[TraceFile]:
-    """The ``new_<cabid>.txt[.gz]`` files of a folder, by taxi id; other files are ignored."""
+    """The ``new_<cabid>.txt[.gz]`` files of a folder, by taxi id; other files are ignored
+    (:func:`ignored_files` counts them)."""
     folder = Path(folder)
-    if not folder.is_dir():
-        raise TracesMissingError(
-            f"trace folder not found: {folder} (the cabspotting traces, CRAWDAD epfl/mobility, "
-            "do not ship with rhcsumo: get them and set history.traces to the folder that holds "
-            "their new_<cabid>.txt[.gz] files)"
-        )
     found: dict[str, Path] = {}
-    for path in sorted(folder.iterdir()):
+    for path in _entries(folder):
         match = _FILE_NAME.match(path.name)
-        if match is None or not path.is_file():
+        if match is None:
             continue
+        _check_trace_entry(path)
         cab = match["cab"]
         if cab in found:
             raise TraceError(
@@ -157,6 +258,11 @@ def find_trace_files(folder: Path, taxis: Sequence[str] | None = None) -> list[T
             raise TraceError(f"no trace file for taxi(s) {', '.join(missing[:5])} in {folder}")
         found = {t: found[t] for t in taxis}
     return [TraceFile(cab, path) for cab, path in sorted(found.items())]
+
+
+def ignored_files(folder: Path) -> list[str]:
+    """The names of the folder's entries that are not trace files."""
+    return [p.name for p in _entries(Path(folder)) if _FILE_NAME.match(p.name) is None]
 
 
 def fingerprint(folder: Path) -> dict[str, Any]:
@@ -233,7 +339,7 @@ def _parse_fast(data: bytes) -> tuple[np.ndarray, ...] | None:
 def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray, ...]:
     """Line by line, classifying each line that does not parse (only for files that need it)."""
     lat, lon, occ, time, line = [], [], [], [], []
-    bad: dict[str, list[int]] = {"field_count": [], "not_a_number": []}
+    bad: dict[str, list[int]] = {"blank": [], "header": [], "field_count": [], "not_a_number": []}
     # lines end at "\n" only (str.splitlines would also split at form feeds and the like)
     lines = data.decode("utf-8", errors="replace").split("\n")
     if lines[-1] == "":
@@ -241,6 +347,12 @@ def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray
     report.lines += len(lines)
     for number, raw in enumerate(lines, start=1):
         fields = raw.split()
+        if not fields:
+            bad["blank"].append(number)
+            continue
+        if not any(_is_number(f) for f in fields):
+            bad["header"].append(number)
+            continue
         if len(fields) != 4:
             bad["field_count"].append(number)
             continue
@@ -270,6 +382,26 @@ def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray
     )
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _time_kinds(time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Masks of times that look like milliseconds or microseconds, and of the other times
+    outside :data:`TIME_RANGE_S`."""
+    low, high = TIME_RANGE_S
+    outside = (time < low) | (time >= high)
+    scaled = np.zeros(time.size, dtype=bool)
+    for factor in (1_000, 1_000_000):
+        seconds = time // factor
+        scaled |= outside & (seconds >= low) & (seconds < high)
+    return scaled, outside & ~scaled
+
+
 def parse_trace_file(path: Path, area: tuple[float, float, float, float] = BAY_AREA) -> _Parsed:
     """Parse and validate one taxi's file; records sorted by time (file order among ties)."""
     name = path.name
@@ -287,15 +419,28 @@ def parse_trace_file(path: Path, area: tuple[float, float, float, float] = BAY_A
     else:
         lat, lon, occ, time, line = _parse_slow(data, name, report)
 
-    good_occ = (occ == 0) | (occ == 1)
-    if not good_occ.all():
-        report.add("occupancy", name, line[~good_occ], int((~good_occ).sum()))
+    good = (occ == 0) | (occ == 1)
+    if not good.all():
+        report.add("occupancy", name, line[~good], int((~good).sum()))
+    scaled, out_of_range = _time_kinds(time)
+    for kind, mask in (("time_in_milliseconds", scaled), ("time_out_of_range", out_of_range)):
+        mask &= good
+        if mask.any():
+            report.add(kind, name, line[mask], int(mask.sum()))
+        good &= ~mask
     lon_min, lat_min, lon_max, lat_max = area
-    inside = (lat >= lat_min) & (lat <= lat_max) & (lon >= lon_min) & (lon <= lon_max)
-    outside = good_occ & ~inside
+
+    def within(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
+        return (lat >= lat_min) & (lat <= lat_max) & (lon >= lon_min) & (lon <= lon_max)
+
+    inside = within(lat, lon)
+    swapped = good & ~inside & within(lon, lat)
+    if swapped.any():
+        report.add("swapped_lat_lon", name, line[swapped], int(swapped.sum()))
+    outside = good & ~inside & ~swapped
     if outside.any():
         report.add("outside_area", name, line[outside], int(outside.sum()))
-    keep = good_occ & inside
+    keep = good & inside
     lat, lon, occ, time, line = (a[keep] for a in (lat, lon, occ, time, line))
 
     order = np.argsort(time, kind="stable")
@@ -306,7 +451,15 @@ def parse_trace_file(path: Path, area: tuple[float, float, float, float] = BAY_A
         report.add("duplicate_time", name, np.sort(line[repeated]), int(repeated.sum()))
         lat, lon, occ, time, line = (a[~repeated] for a in (lat, lon, occ, time, line))
     if time.size == 0:
-        what = "it is empty" if not data.strip() else f"all {report.lines} lines were rejected"
+        if not data.strip():
+            what = "it is empty"
+        else:
+            kinds = ", ".join(
+                f"{kind} {count:,}" + (f": {BAD_HINTS[kind]}" if kind in BAD_HINTS else "")
+                for kind, count in report.bad.items()
+                if count
+            )
+            what = f"all {report.lines} lines were rejected: {kinds}"
         raise TraceError(f"{path}: no valid record ({what}); fix or remove the file")
     report.records = time.size
     return _Parsed(lat, lon, occ.astype(np.int8), time, line, report)
@@ -432,7 +585,7 @@ def load_traces(
     if cached_at is not None and cached_at.is_file():
         traces = _read_cache(cached_at, key)
         if traces is not None:
-            return traces
+            return _reported(traces, folder)
     with ThreadPoolExecutor(_READ_THREADS) as pool:
         jobs = pool.map(lambda item: parse_trace_file(item.path, area), files)
         parsed = list(
@@ -441,4 +594,17 @@ def load_traces(
     traces = _assemble(files, parsed, folder)
     if cached_at is not None:
         _write_cache(cached_at, key, traces)
+    return _reported(traces, folder)
+
+
+def _reported(traces: Traces, folder: Path) -> Traces:
+    """The traces with the folder's ignored files counted, and a warning naming what was not
+    used (every command that reads traces shows it: validate and learn-demand on stderr, a run
+    in its log)."""
+    names = ignored_files(folder)
+    traces.report.ignored_files = len(names)
+    traces.report.ignored_samples = names[:SAMPLES_PER_KIND]
+    line = traces.report.unused_line()
+    if line is not None:
+        log.warning("%s", line)
     return traces

@@ -133,47 +133,88 @@ def test_local_time_zone_and_day_types():
 # ----------------------------------------------------------------------------- bad input
 
 
-def test_each_kind_of_bad_line_is_counted_with_samples(tmp_path: Path):
+def test_each_kind_of_bad_line_is_counted_with_samples(tmp_path: Path, caplog):
     folder = tmp_path / "bad"
     folder.mkdir()
     t = MONDAY
     lines = [
-        f"37.78 -122.41 0 {t}",  # 1 valid
-        "37.78 -122.41 0",  # 2 field_count
-        f"abc -122.41 0 {t + 60}",  # 3 not_a_number
-        f"37.78 -122.41 2 {t + 120}",  # 4 occupancy
-        f"0.0 0.0 0 {t + 180}",  # 5 outside_area
-        f"37.781 -122.41 0 {t}",  # 6 duplicate_time (of line 1)
-        f"37.78 -122.41 1 {t + 240}",  # 7 valid
-        "",  # 8 field_count (blank)
-        f"37.78 -122.41 0 {t + 300}.5",  # 9 not_a_number (time not an integer)
-        f"nan -122.41 0 {t + 360}",  # 10 not_a_number
-        f"37.78 -122.41 0 {t + 420} extra",  # 11 field_count
+        "latitude longitude occupancy time",  # 1 header
+        f"37.78 -122.41 0 {t}",  # 2 valid
+        "37.78 -122.41 0",  # 3 field_count
+        f"abc -122.41 0 {t + 60}",  # 4 not_a_number
+        f"37.78 -122.41 2 {t + 120}",  # 5 occupancy
+        f"0.0 0.0 0 {t + 180}",  # 6 outside_area
+        f"37.781 -122.41 0 {t}",  # 7 duplicate_time (of line 2)
+        f"37.78 -122.41 1 {t + 240}",  # 8 valid
+        "  ",  # 9 blank
+        f"37.78 -122.41 0 {t + 300}.5",  # 10 not_a_number (time not an integer)
+        f"nan -122.41 0 {t + 360}",  # 11 not_a_number
+        f"37.78 -122.41 0 {t + 420} extra",  # 12 field_count
+        f"37.78 -122.41 0 {(t + 480) * 1000}",  # 13 time_in_milliseconds
+        f"37.78 -122.41 0 {(t + 540) * 1_000_000}",  # 14 time_in_milliseconds (microseconds)
+        "37.78 -122.41 0 32503680000",  # 15 time_out_of_range (the year 3000)
+        f"37.78 -122.41 0 -{t}",  # 16 time_out_of_range
+        f"-122.41 37.78 0 {t + 600}",  # 17 swapped_lat_lon
     ]
     with gzip.open(folder / "new_c.txt.gz", "wt") as handle:
         handle.write("\n".join(lines) + "\n")
     # a file the fast parser reads whole: only the occupancy check rejects
     (folder / "new_d.txt").write_text(f"37.78 -122.41 0 {t}\n37.78 -122.41 3 {t + 60}\n")
+    (folder / "cabs.xml").write_text("<cabs/>")  # not a trace file: ignored, and counted
     traces = load_traces(folder)
     report = traces.report
     assert report.bad == {
-        "field_count": 3,
+        "blank": 1,
+        "header": 1,
+        "field_count": 2,
         "not_a_number": 3,
         "occupancy": 2,
+        "time_in_milliseconds": 2,
+        "time_out_of_range": 2,
+        "swapped_lat_lon": 1,
         "outside_area": 1,
         "duplicate_time": 1,
     }
-    assert report.samples["field_count"] == ["new_c.txt.gz:2", "new_c.txt.gz:8", "new_c.txt.gz:11"]
-    assert report.samples["not_a_number"] == ["new_c.txt.gz:3", "new_c.txt.gz:9", "new_c.txt.gz:10"]
-    assert report.samples["occupancy"] == ["new_c.txt.gz:4", "new_d.txt:2"]
-    assert report.samples["outside_area"] == ["new_c.txt.gz:5"]
-    assert report.samples["duplicate_time"] == ["new_c.txt.gz:6"]
-    assert report.lines == 13 and report.records == 3
+    assert report.samples["field_count"] == ["new_c.txt.gz:3", "new_c.txt.gz:12"]
+    assert report.samples["not_a_number"] == [
+        "new_c.txt.gz:4",
+        "new_c.txt.gz:10",
+        "new_c.txt.gz:11",
+    ]
+    assert report.samples["occupancy"] == ["new_c.txt.gz:5", "new_d.txt:2"]
+    assert report.samples["time_in_milliseconds"] == ["new_c.txt.gz:13", "new_c.txt.gz:14"]
+    assert report.samples["time_out_of_range"] == ["new_c.txt.gz:15", "new_c.txt.gz:16"]
+    assert report.samples["swapped_lat_lon"] == ["new_c.txt.gz:17"]
+    assert report.samples["outside_area"] == ["new_c.txt.gz:6"]
+    assert report.samples["duplicate_time"] == ["new_c.txt.gz:7"]
+    assert report.samples["header"] == ["new_c.txt.gz:1"]
+    assert report.samples["blank"] == ["new_c.txt.gz:9"]
+    assert report.lines == 19 and report.records == 3
+    assert report.ignored_files == 1 and report.ignored_samples == ["cabs.xml"]
     c = traces.records[traces.records["taxi"] == "c"]
     assert c["lat"].tolist() == [37.78, 37.78]  # the first of the duplicates is kept
     text = "\n".join(report.summary_lines())
-    assert "10 of 13 lines rejected" in text and "field_count: 3" in text
+    assert "16 of 19 lines rejected" in text and "field_count: 2" in text
+    assert "time_in_milliseconds: 2, times in milliseconds" in text
+    assert "swapped_lat_lon: 1, longitude first" in text and "ignored files: 1" in text
     assert set(report.bad) == set(BAD_KINDS)
+    # every command that reads traces warns with the same line
+    warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warned) == 1 and "16 of 19 lines not used: blank 1" in warned[0]
+    assert "1 other files (e.g. cabs.xml)" in warned[0]
+
+
+def test_a_file_of_one_unit_mistake_is_named_as_such(tmp_path: Path):
+    folder = tmp_path / "ms"
+    folder.mkdir()
+    rows = [f"37.78 -122.41 0 {(MONDAY + 60 * i) * 1000}" for i in range(5)]
+    (folder / "new_m.txt").write_text("\n".join(rows) + "\n")
+    with pytest.raises(TraceError, match="time_in_milliseconds 5: times in milliseconds"):
+        load_traces(folder)
+    rows = [f"-122.41 37.78 0 {MONDAY + 60 * i}" for i in range(3)]
+    (folder / "new_m.txt").write_text("\n".join(rows) + "\n")
+    with pytest.raises(TraceError, match="swapped_lat_lon 3: longitude first"):
+        load_traces(folder)
 
 
 def test_samples_are_capped(tmp_path: Path):
@@ -207,6 +248,21 @@ def test_samples_are_capped(tmp_path: Path):
             lambda f: (f.mkdir(), (f / "new_e.txt.gz").write_bytes(b"not gzip at all")),
             "cannot read the trace file",
         ),
+        (lambda f: f.write_text("37.78 -122.41 0 1\n"), "is a file; give the folder"),
+        (lambda f: (f.mkdir(), (f / "new_e.txt").mkdir()), "new_e.txt: a folder, not a trace"),
+        (
+            lambda f: (f.mkdir(), (f / "new_e.txt").symlink_to(f / "gone.txt")),
+            "new_e.txt: a broken symbolic link",
+        ),
+        (
+            lambda f: (
+                f.mkdir(),
+                (f / "new_e.txt").symlink_to(f / "new_g.txt"),
+                (f / "new_g.txt").symlink_to(f / "new_e.txt"),
+            ),
+            "new_e.txt: a loop of symbolic links",
+        ),
+        (lambda f: (f.mkdir(), os.mkfifo(f / "new_e.txt")), "new_e.txt: not a regular file"),
     ],
 )
 def test_unusable_folders_and_files_are_errors(tmp_path: Path, setup, message):
@@ -257,3 +313,15 @@ def test_unwritable_cache_only_warns(folder: Path, tmp_path: Path, caplog):
     traces = load_traces(folder, cache_dir=blocker / "sub")
     assert len(traces.records) == len(A) + len(B)
     assert "could not write the trace cache" in caplog.text
+
+
+def test_a_folder_that_cannot_be_listed_is_an_error_naming_it(tmp_path: Path, monkeypatch):
+    folder = tmp_path / "locked"
+    folder.mkdir()
+
+    def refuse(self):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(Path, "iterdir", refuse)  # chmod 000 does not stop root, who runs CI
+    with pytest.raises(TraceError, match=r"locked: cannot list the trace folder \(Permission"):
+        load_traces(folder)
