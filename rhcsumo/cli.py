@@ -149,8 +149,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_build_network(args: argparse.Namespace) -> int:
+    from rhcsumo.files import output_folder
     from rhcsumo.network.osm import REPORT_FILE, build_network
 
+    output_folder(Path(args.out), "--out")
     report = build_network(args.osm_file, args.out, name=args.name)
     for line in report.lines():
         print(line)
@@ -169,8 +171,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from rhcsumo.control.registry import make_dispatcher
     from rhcsumo.experiment.batch import network_file_for
     from rhcsumo.experiment.inputs import prepare_inputs, runnable_dispatchers
+    from rhcsumo.files import output_folder
 
     scenario = load_scenario(args.scenario, args.overrides)
+    output_folder(scenario.output.folder, "output.folder", create=False)
     scenario, skipped = runnable_dispatchers(scenario)
     for label, reason in skipped.items():
         print(f"warning: {label} would be skipped: {reason}", file=sys.stderr)
@@ -215,12 +219,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from rhcsumo.config.loading import load_scenario
     from rhcsumo.experiment.batch import run_scenario
     from rhcsumo.experiment.replications import replication_overrides, single_replication
+    from rhcsumo.files import output_folder
     from rhcsumo.report.comparison import comparison_markdown
 
     if args.jobs is not None and args.jobs < 1:
         raise RhcsumoError(f"--jobs must be >= 1, the number of runs at once (got {args.jobs})")
     replications = replication_overrides(args.replications, args.dates, args.baseline)
     scenario = load_scenario(args.scenario, [*args.overrides, *replications])
+    output_folder(scenario.output.folder, "output.folder")
     single = single_replication(scenario)
     if single is None:
         return _run_replications(scenario, args)
@@ -267,6 +273,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from rhcsumo.experiment.executors import DaskExecutor, LocalExecutor
     from rhcsumo.experiment.sweep import run_sweep
     from rhcsumo.experiment.sweep_spec import load_sweep
+    from rhcsumo.files import output_folder
 
     if args.jobs is not None and args.jobs < 1:
         raise RhcsumoError(f"--jobs must be >= 1 (got {args.jobs})")
@@ -281,6 +288,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         else LocalExecutor(args.jobs or os.cpu_count() or 1)
     )
     folder = runs[0].scenario.output.folder / Path(args.sweep).stem
+    output_folder(folder, f"{args.sweep}: the base scenario's output.folder")
     result = run_sweep(runs, folder, executor, show_progress=not args.no_progress)
     failed = int((result.table["status"] != "completed").sum()) if len(result.table) else 0
     print(
@@ -322,8 +330,12 @@ def _cmd_learn_demand(args: argparse.Namespace) -> int:
     from rhcsumo.config.loading import load_history_scenario
     from rhcsumo.demand.learning import learn_demand
     from rhcsumo.demand.learning_report import summary_lines, write_outputs
+    from rhcsumo.files import output_file, output_folder
 
     scenario = load_history_scenario(args.scenario, args.overrides)
+    output_folder(scenario.history_folder, "output.folder")
+    output_folder(scenario.model_path.parent, "history.model")
+    output_file(scenario.model_path, "history.model")
     result = learn_demand(scenario, progress=not args.no_progress)
     paths = write_outputs(scenario, result)
     for line in summary_lines(result.summary):
@@ -336,12 +348,11 @@ def _cmd_learn_demand(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     from rhcsumo.control.rhc.instance import load_instance
     from rhcsumo.control.rhc.lp import DispatchLP, save_solution
+    from rhcsumo.files import output_file
 
     if args.time_limit is not None and args.time_limit <= 0:
         raise RhcsumoError(f"--time-limit must be > 0 (got {args.time_limit:g})")
-    out_dir = Path(args.out).resolve().parent
-    if not out_dir.is_dir():
-        raise RhcsumoError(f"--out {args.out}: folder {out_dir} does not exist")
+    output_file(Path(args.out), "--out")
     instance = load_instance(args.instance)
     lp = DispatchLP(instance.N, instance.n, instance.T, solver=args.solver)
     solution = lp.solve(instance, label=args.instance, time_limit_s=args.time_limit)

@@ -81,8 +81,11 @@ class NetworkConfig(_Strict):
                 raise ValueError(f"path must be a .net.xml or .net.xml.gz file (got {self.path})")
             try:
                 found = self.path.is_file()
+                folder = self.path.is_dir()
             except OSError as exc:  # e.g. a name too long for the file system
                 raise ValueError(f"network file {self.path}: {exc.strerror}") from None
+            if folder:
+                raise ValueError(f"path {self.path} is a folder; give the network file")
             if not found:
                 raise ValueError(f"network file not found: {self.path}")
         return self

@@ -18,7 +18,7 @@ from rhcsumo.config.dispatchers import RHC_KINDS, dispatcher_label
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.demand.forecast import model_forecast, poisson_forecast, true_mobility
 from rhcsumo.demand.synthetic import initial_taxi_edges, poisson_requests
-from rhcsumo.errors import ConfigError, RhcsumoError, TraceError, TracesMissingError
+from rhcsumo.errors import ConfigError, NetworkError, RhcsumoError, TraceError, TracesMissingError
 from rhcsumo.network.regions import Partition
 from rhcsumo.network.road import RoadNetwork, edges_by_region, load_network
 
@@ -89,7 +89,14 @@ def for_dispatcher(scenario: Scenario, label: str) -> Scenario:
 
 def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
     """Network, regions, requests and fleet placement, drawn from the scenario's seed (pure)."""
-    network = load_network(network_file)
+    try:
+        network = load_network(network_file)
+    except NetworkError as exc:
+        if scenario.network.generator is None:
+            raise
+        # the generated file is a temporary one: name the key that made it
+        text = str(exc).replace(str(network_file), "the network of network.generator")
+        raise NetworkError(text) from None
     if scenario.demand.kind != "poisson":
         return _geo_inputs(scenario, network)
     if scenario.regions.kind != "grid":

@@ -56,6 +56,8 @@ def _read_net(path: str) -> Any:
 def read_sumolib_net(path: Path) -> Any:
     """The sumolib network of a file, read once per process (about 0.9 s for sf-north)."""
     path = Path(path)
+    if path.is_dir():
+        raise NetworkError(f"network file {path} is a folder; give a .net.xml[.gz] file")
     if not path.is_file():
         raise NetworkError(f"network file not found: {path}")
     return _read_net(str(path.resolve()))
@@ -127,7 +129,8 @@ def generate_grid(spec: GridGeneratorConfig, out_path: Path) -> Path:
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0 or not out_path.is_file():
         tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
-        raise NetworkError(f"netgenerate failed for {spec.model_dump()}: {tail[0]}")
+        given = ", ".join(f"{k} {v}" for k, v in spec.model_dump().items())
+        raise NetworkError(f"network.generator ({given}): netgenerate failed: {tail[0]}")
     return out_path
 
 
