@@ -30,10 +30,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from rhcsumo.config.limits import MAX_REQUESTS
 from rhcsumo.demand import history
 from rhcsumo.demand.model import DemandModel
 from rhcsumo.demand.synthetic import REQUEST_COLUMNS, warn_if_no_requests
-from rhcsumo.errors import ModelError, TraceError
+from rhcsumo.errors import ConfigError, ModelError, TraceError
 from rhcsumo.network.geo import GeoNetwork
 
 log = logging.getLogger(__name__)
@@ -203,6 +204,17 @@ def model_requests(
     n = model.n
     region_edges = [np.flatnonzero(edge_region == j) for j in range(n)]
     usable = np.array([edges.size > 0 for edges in region_edges])
+    expected = sum(
+        float(np.nan_to_num(rates[h])[usable].sum())
+        * max(0.0, min(end_s, (h + 1) * model.slot_s) - max(begin_s, h * model.slot_s))
+        / model.slot_s
+        for h in range(rates.shape[0])
+    )
+    if expected > MAX_REQUESTS:
+        raise ConfigError(
+            f"demand.kind model: the model's rates give {expected:,.0f} requests expected in "
+            f"the window, more than the limit of {MAX_REQUESTS:,}; shorten the window"
+        )
     times_, origins = [], []
     for h in range(rates.shape[0]):
         lo, hi = max(begin_s, h * model.slot_s), min(end_s, (h + 1) * model.slot_s)
