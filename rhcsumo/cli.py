@@ -350,7 +350,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     from rhcsumo.control.rhc.lp import DispatchLP, save_solution
     from rhcsumo.files import output_file
 
-    if args.time_limit is not None and args.time_limit <= 0:
+    if args.time_limit is not None and not args.time_limit > 0:  # NaN too
         raise RhcsumoError(f"--time-limit must be > 0 (got {args.time_limit:g})")
     output_file(Path(args.out), "--out")
     instance = load_instance(args.instance)

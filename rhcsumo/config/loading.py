@@ -159,8 +159,12 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
 
 def parse_key_path(key: str, source: str) -> list[str | int]:
     """``a.b.0.c`` as its parts (digits as list indices); ``source`` starts the error."""
-    if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
+    if not isinstance(key, str):
+        raise ConfigError(f"{source}: a key path is text such as fleet.size (got {clip(key)})")
+    if not key or any(not part for part in key.split(".")):
         raise ConfigError(f"{source}: empty key in the path {clip(key)}")
+    if "=" in key:
+        raise ConfigError(f"{source}: a key path has no '=' (got {clip(key)})")
     return [int(p) if p.isdigit() else p for p in key.split(".")]
 
 

@@ -124,17 +124,21 @@ def _check_runs(count: int, where: str) -> None:
         )
 
 
-def combinations(axes: dict[str, list[Any]], mode: str) -> list[dict[str, Any]]:
+def combinations(
+    axes: dict[str, list[Any]], mode: str, source: str = "sweep"
+) -> list[dict[str, Any]]:
     """Every parameter set of the axes: the product, or the i-th value of each (zip)."""
     keys = list(axes)
     if mode == "zip":
         sizes = {len(v) for v in axes.values()}
         if len(sizes) > 1:
             lengths = ", ".join(f"{k}: {len(v)}" for k, v in axes.items())
-            raise ConfigError(f"mode zip needs axes of one length (got {lengths})")
+            raise ConfigError(f"{source}: mode zip needs axes of one length (got {lengths})")
         return [dict(zip(keys, values, strict=True)) for values in zip(*axes.values(), strict=True)]
     if mode != "product":
-        raise ConfigError(f"unknown sweep mode {mode!r}; choose one of: {', '.join(MODES)}")
+        raise ConfigError(
+            f"{source}: unknown sweep mode {clip(mode)}; choose one of: {', '.join(MODES)}"
+        )
     return [dict(zip(keys, values, strict=True)) for values in itertools.product(*axes.values())]
 
 
@@ -158,13 +162,18 @@ def expand(
     ``validate`` (a road scenario's, or the trace replay's)."""
     if not isinstance(axes, dict) or not axes:
         raise ConfigError(f"{source}: axes must be a mapping of key paths to values")
+    for key in axes:
+        if not isinstance(key, str):
+            raise ConfigError(
+                f"{source}: axes keys are dotted key paths such as fleet.size (got {clip(key)})"
+            )
     values = {key: axis_values(key, spec, source) for key, spec in axes.items()}
     paths = {key: parse_key_path(key, f"{source}: axes.{clip(key)}") for key in values}
     if mode == "product":
         _check_runs(math.prod(len(v) for v in values.values()), f"{source}: the axes together")
     runs: list[Run] = []
     seen: dict[str, dict[str, Any]] = {}
-    for params in combinations(values, mode):
+    for params in combinations(values, mode, source):
         data = base
         for key, value in params.items():
             data = set_value(data, paths[key], value, f"{source}: axes.{key}")

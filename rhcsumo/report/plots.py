@@ -18,21 +18,42 @@ def _legend(ax: Axes, **kwargs: Any) -> None:
         ax.legend(**kwargs)
 
 
+_PLOTTED = {
+    "steps": ("time_s", "vacant", "idle_km_total"),
+    "requests": ("wait_s",),
+    "slots": ("slot", "start_s", "mismatch"),
+}
+
+
+def _run_tables(run: Path) -> tuple[pd.DataFrame, ...] | None:
+    """A run's steps, requests and slots tables, or None when one is missing, unreadable or
+    lacks a plotted column (a run that failed before its first step writes empty tables)."""
+    found = []
+    for name, columns in _PLOTTED.items():
+        try:
+            frame = pd.read_parquet(run / f"{name}.parquet")
+        except (OSError, ValueError):
+            return None
+        if any(column not in frame.columns for column in columns):
+            return None
+        found.append(frame)
+    steps, requests, slots = found
+    if steps.empty:
+        return None
+    return steps, requests, slots.drop_duplicates("slot")
+
+
 def plot_comparison(folder: Path, labels: list[str]) -> Path | None:
     """``comparison.png`` beside the runs: vacant taxis, cumulative idle km, wait distribution and
     mismatch per slot, one line per dispatcher. Runs without tables are left out; None if none."""
-    runs = {
-        label: folder / label for label in labels if (folder / label / "steps.parquet").is_file()
-    }
+    tables = {label: _run_tables(folder / label) for label in labels}
+    runs = {label: found for label, found in tables.items() if found is not None}
     if not runs:
         return None
     fig = Figure(figsize=(11, 7.5), layout="constrained")
     axes = fig.subplots(2, 2)
     (ax_vacant, ax_idle), (ax_wait, ax_mismatch) = axes
-    for label, run in runs.items():
-        steps = pd.read_parquet(run / "steps.parquet")
-        requests = pd.read_parquet(run / "requests.parquet")
-        slots = pd.read_parquet(run / "slots.parquet").drop_duplicates("slot")
+    for label, (steps, requests, slots) in runs.items():
         minutes = steps["time_s"] / 60
         ax_vacant.plot(minutes, steps["vacant"], label=label)
         ax_idle.plot(minutes, steps["idle_km_total"], label=label)

@@ -54,10 +54,13 @@ from pathlib import Path
 
 import numpy as np
 
+from rhcsumo.config.limits import MAX_LP_VARIABLES
 from rhcsumo.errors import InstanceError
 
 # Rows of C must sum to 1 within this tolerance.
 STOCHASTIC_TOL = 1e-6
+# The largest magnitude of any value: beyond it the solver's tolerances lose their meaning.
+MAX_MAGNITUDE = 1e12
 
 
 # --------------------------------------------------------------------------- instance
@@ -113,13 +116,22 @@ ROBUST_ARRAYS = ("R1", "R2", "Rtilde")
 
 def _array(name: str, value: object, ndim: int) -> np.ndarray:
     try:
-        arr = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise InstanceError(f"{name} must be numeric ({exc})") from None
+    if raw.dtype.kind not in "biuf":  # complex, text, objects, dates: not silently converted
+        raise InstanceError(f"{name} must hold real numbers (got {raw.dtype} values)")
+    arr = raw.astype(float)
     if arr.ndim != ndim:
         raise InstanceError(f"{name} must have {ndim} dimensions (got shape {arr.shape})")
     if not np.all(np.isfinite(arr)):
-        raise InstanceError(f"{name} contains NaN or infinite values")
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise InstanceError(f"{name} contains NaN or infinite values (first at index {list(bad)})")
+    if arr.size and np.abs(arr).max() > MAX_MAGNITUDE:
+        raise InstanceError(
+            f"{name} holds {np.abs(arr).max():.3g}, beyond the largest magnitude "
+            f"{MAX_MAGNITUDE:g}; rescale the instance (lengths in km instead of m, say)"
+        )
     return arr
 
 
@@ -155,6 +167,11 @@ def make_instance(
         )
     n = w.shape[1]
     rr = _array("r", r, 2)
+    if big_n * n * max(rr.shape[0], 1) > MAX_LP_VARIABLES:
+        raise InstanceError(
+            f"N x n x T = {big_n:,} x {n:,} x {rr.shape[0]:,} order variables, more than the "
+            f"limit of {MAX_LP_VARIABLES:,}"
+        )
     if rr.shape[0] < 1:
         raise InstanceError("r must have at least one step (shape (T, n) with T >= 1)")
     steps = rr.shape[0]
@@ -174,7 +191,7 @@ def make_instance(
         raise InstanceError(
             f"rows of C must sum to 1: row {j} of C[{k}] (C^{k + 1}) sums to {row_sums[k, j]:.6g}"
         )
-    a = np.asarray(alpha, dtype=float)
+    a = np.asarray(alpha)
     if a.ndim == 1:
         a = _array("alpha", a, 1)
         _expect_shape("alpha", a, (steps,), "one bound per step, or (T, N) per taxi")
@@ -208,6 +225,14 @@ def make_instance(
             )
         if np.any(rt <= 0):
             raise InstanceError(f"Rtilde must be > 0 (step {int(np.argmax(rt <= 0)) + 1} is not)")
+        low, high = r1.sum(axis=1), r2.sum(axis=1)
+        outside = (rt < low * (1 - 1e-9)) | (rt > high * (1 + 1e-9))
+        if outside.any():
+            k = int(np.argmax(outside))
+            raise InstanceError(
+                f"Rtilde must lie between the totals of R1 and R2 (it approximates the total "
+                f"demand); at step {k + 1}: {rt[k]:g} is outside [{low[k]:g}, {high[k]:g}]"
+            )
         robust = (r1, r2, rt)
     else:
         robust = (None, None, None)
@@ -232,7 +257,7 @@ def load_instance(path: str | Path) -> Instance:
     except (OSError, ValueError) as exc:
         raise InstanceError(f"{path}: not a readable .npz instance ({exc})") from None
     required = list(INSTANCE_ARRAYS)
-    if "r" in arrays and len(arrays["r"]) == 1:  # one step: no mobility matrix needed
+    if "r" in arrays and np.ndim(arrays["r"]) == 2 and len(arrays["r"]) == 1:  # T = 1: no C
         required.remove("C")
     missing = [name for name in required if name not in arrays]
     if missing:
@@ -242,7 +267,7 @@ def load_instance(path: str | Path) -> Instance:
         expected = ", ".join(INSTANCE_ARRAYS + ROBUST_ARRAYS)
         raise InstanceError(f"{path}: unknown array(s) {', '.join(unknown)}; expected {expected}")
     try:
-        return make_instance(**arrays)
+        return make_instance(**{"C": None, **arrays})
     except InstanceError as exc:
         raise InstanceError(f"{path}: {exc}") from None
 
