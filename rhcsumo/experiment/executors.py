@@ -58,8 +58,24 @@ class Task:
     run_dir: Path
 
 
-def failed_summary(label: str, reason: str) -> dict[str, Any]:
-    return {"dispatcher": label, "status": "failed", "reason": reason}
+def failed_summary(label: str, reason: str, **extra: Any) -> dict[str, Any]:
+    return {"dispatcher": label, "status": "failed", "reason": reason, **extra}
+
+
+def _exit_reason(code: int, last_words: str) -> tuple[str, dict[str, Any]]:
+    """Why a run process ended without its summary, and the summary's fields that say so: a
+    signal by name (``signal``), and ``failed_in: process``."""
+    extra: dict[str, Any] = {"failed_in": "process", "exit_status": code}
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        extra["signal"] = name
+        reason = f"run process killed by {name}"
+    else:
+        reason = f"run process exited with status {code}"
+    return reason + (f": {last_words}" if last_words else ""), extra
 
 
 def run_process(
@@ -109,14 +125,20 @@ def run_process(
                     on_progress(float(line))
         code = proc.wait()
         summary_file = run_dir / SUMMARY
-        if summary_file.is_file():
-            return json.loads(summary_file.read_text(encoding="utf-8"))
+        with contextlib.suppress(OSError, ValueError):
+            if summary_file.is_file():
+                return json.loads(summary_file.read_text(encoding="utf-8"))
         output.seek(0)
         last_words = _last_words(output.read().decode(errors="replace"))
-    reason = f"run process exited with status {code}" + (f": {last_words}" if last_words else "")
-    summary = failed_summary(label, reason)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    write_json(summary_file, summary)
+    reason, extra = _exit_reason(code, last_words)
+    if not run_dir.is_dir():
+        reason += " (its run folder disappeared during the run)"
+    summary = failed_summary(label, reason, **extra)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        write_json(summary_file, summary)
+    except OSError as exc:  # the folder became unwritable: this run fails, the others go on
+        summary["reason"] += f"; its summary could not be written ({exc.strerror or exc})"
     return summary
 
 
@@ -147,8 +169,6 @@ class LocalExecutor:
             if stop.is_set():
                 return None
             network = task.network_file
-            if network is None:
-                network = str(_generated_network(task.scenario, task.run_dir.parent))
 
             def started(proc: subprocess.Popen[bytes]) -> None:
                 with lock:
@@ -157,6 +177,8 @@ class LocalExecutor:
                     _interrupt(proc)
 
             try:
+                if network is None:
+                    network = str(_generated_network(task.scenario, task.run_dir.parent))
                 return run_process(
                     task.scenario,
                     task.label,
@@ -164,6 +186,10 @@ class LocalExecutor:
                     task.run_dir,
                     lambda elapsed: updates.put((task.key, elapsed)),
                     started,
+                )
+            except Exception as exc:  # e.g. a run folder that cannot be written: this run only
+                return failed_summary(
+                    task.label, f"{type(exc).__name__}: {exc}", failed_in="process"
                 )
             finally:
                 with lock:

@@ -89,6 +89,9 @@ def run_dispatcher(
     (run_dir / "scenario.yaml").write_text(
         yaml.safe_dump(scenario.resolved(), sort_keys=False), encoding="utf-8"
     )
+    # at once, so that a run process killed outright leaves it (the end rewrites it with the
+    # SUMO command)
+    write_json(run_dir / "manifest.json", build_manifest(scenario, network_file, [], started_at))
     summary: dict[str, Any] = {
         "dispatcher": label,
         "kind": cfg.kind,

@@ -4,7 +4,10 @@ SUMO run on the generated grid, in a process of its own."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import shutil
 import signal
 import subprocess
 import time
@@ -156,6 +159,64 @@ def test_sigterm_during_a_run_writes_what_was_recorded_as_interrupted(tmp_path: 
     assert s["status"] == "interrupted"
     steps = pd.read_parquet(run / "steps.parquet")
     assert 0 < len(steps) and steps["time_s"].max() < 36000
+
+
+# ----------------------------------------------------------------------------- killed, unwritable
+
+TWO_RUNS = GRID_RHC.replace("end_s: 1200", "end_s: 36000").replace(
+    "[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
+    "[{kind: nearest, name: a}, {kind: nearest, name: b}]",
+)
+
+
+def _worker_of(parent: int, run_dir: Path) -> int:
+    """The pid of the run process (a child of ``parent``) that writes ``run_dir``."""
+    children = subprocess.run(
+        ["pgrep", "-P", str(parent)], capture_output=True, text=True, check=False
+    ).stdout.split()
+    for pid in children:
+        fds = Path(f"/proc/{pid}/fd")
+        with contextlib.suppress(OSError):
+            if any(str(run_dir) in os.readlink(fd) for fd in fds.iterdir()):
+                return int(pid)
+    raise AssertionError(f"no run process of {parent} writes {run_dir}")
+
+
+def test_a_run_process_killed_outright_leaves_its_scenario_manifest_and_why(tmp_path: Path):
+    scenario = write_scenario(tmp_path, TWO_RUNS + f"output: {{folder: {tmp_path / 'out'}}}\n")
+    proc = start_cli("run", str(scenario), "--no-progress", "--jobs", "2")
+    assert wait_for(tmp_path, "out/*/*/a/tripinfo.xml")
+    run = next(tmp_path.glob("out/*/*/a"))
+    os.kill(_worker_of(proc.pid, run), signal.SIGKILL)
+    time.sleep(1.0)
+    for other in tmp_path.glob("out/*/*/b"):  # end the other run too, gracefully
+        os.kill(_worker_of(proc.pid, other), signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, (out, err)
+    s = json.loads((run / "summary.json").read_text())
+    assert s["status"] == "failed" and s["failed_in"] == "process" and s["signal"] == "SIGKILL"
+    assert s["reason"].startswith("run process killed by SIGKILL")
+    assert (run / "scenario.yaml").is_file() and (run / "manifest.json").is_file()
+    assert json.loads((run / "manifest.json").read_text())["scenario"] == "grid-rhc"
+    assert (run.parent / "comparison.md").is_file()
+
+
+def test_a_run_folder_that_becomes_a_file_fails_that_run_only(tmp_path: Path):
+    short = TWO_RUNS.replace("end_s: 36000", "end_s: 1800")
+    scenario = write_scenario(tmp_path, short + f"output: {{folder: {tmp_path / 'out'}}}\n")
+    proc = start_cli("run", str(scenario), "--no-progress", "--jobs", "1")
+    assert wait_for(tmp_path, "out/*/*/a/tripinfo.xml")
+    run = next(tmp_path.glob("out/*/*/a"))
+    shutil.rmtree(run)
+    run.write_text("in the way")
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1, (out, err)
+    assert "Traceback" not in err
+    comparison = (run.parent / "comparison.md").read_text()
+    assert "| b |" in comparison or "b" in comparison
+    b = json.loads((run.parent / "b" / "summary.json").read_text())
+    assert b["status"] == "completed"
+    assert "a:" in out and "could not be written" in out
 
 
 # ----------------------------------------------------------------------------- reproducibility
