@@ -168,9 +168,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from rhcsumo.config.dispatchers import dispatcher_label
     from rhcsumo.config.limits import road_estimates, summary
     from rhcsumo.config.loading import load_scenario
-    from rhcsumo.control.registry import make_dispatcher
     from rhcsumo.experiment.batch import network_file_for
-    from rhcsumo.experiment.inputs import prepare_inputs, runnable_dispatchers
+    from rhcsumo.experiment.inputs import runnable_dispatchers
+    from rhcsumo.experiment.preflight import check_scenario
     from rhcsumo.files import output_folder
 
     scenario = load_scenario(args.scenario, args.overrides)
@@ -181,10 +181,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     # the inputs as a run prepares them before SUMO starts: network, regions, demand, fleet,
     # and each dispatcher's setup (the RHC's forecast and stations)
     with tempfile.TemporaryDirectory(prefix="rhcsumo-validate-") as tmp, _ModelChoice() as model:
-        inputs = prepare_inputs(scenario, network_file_for(scenario, Path(tmp)))
-        for cfg in scenario.dispatchers:
-            if cfg.kind != "historical":  # no simulation, nothing to set up
-                make_dispatcher(cfg, scenario, inputs)
+        inputs = check_scenario(scenario, network_file_for(scenario, Path(tmp)))
     sim = scenario.simulation
     labels = ", ".join(dispatcher_label(d) for d in scenario.dispatchers)
     network = scenario.network.path or f"generated {scenario.network.generator.kind}"
@@ -227,6 +224,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     replications = replication_overrides(args.replications, args.dates, args.baseline)
     scenario = load_scenario(args.scenario, [*args.overrides, *replications])
     output_folder(scenario.output.folder, "output.folder")
+    _check_sumo(scenario)
     single = single_replication(scenario)
     if single is None:
         return _run_replications(scenario, args)
@@ -247,6 +245,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if summary.get("status") == "skipped":
             print(f"warning: {label} skipped: {summary.get('reason', '')}", file=sys.stderr)
     return 0 if result.all_completed else 1
+
+
+def _check_sumo(scenario: Scenario) -> None:
+    """SUMO's refusals of the scenario's options, before any run starts (exit status 2)."""
+    import tempfile
+
+    from rhcsumo.experiment.batch import network_file_for
+    from rhcsumo.experiment.preflight import check_sumo
+    from rhcsumo.sim.preflight import check_static
+
+    sim = scenario.simulation
+    check_static(sim.sumo_options, sim.gui)
+    if sim.sumo_options:
+        with tempfile.TemporaryDirectory(prefix="rhcsumo-options-") as tmp:
+            check_sumo(scenario, network_file_for(scenario, Path(tmp)))
 
 
 def _run_replications(scenario: Scenario, args: argparse.Namespace) -> int:
@@ -271,6 +284,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import os
 
     from rhcsumo.experiment.executors import DaskExecutor, LocalExecutor
+    from rhcsumo.experiment.preflight import check_runs
     from rhcsumo.experiment.sweep import run_sweep
     from rhcsumo.experiment.sweep_spec import load_sweep
     from rhcsumo.files import output_folder
@@ -282,6 +296,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.executor == "dask" and args.jobs is not None:
         raise RhcsumoError("--jobs is for the local executor; Dask workers set their --nthreads")
     runs = load_sweep(args.sweep)
+    check_runs(
+        ((f"{args.sweep} (run {run.run_id}: {_params(run.params)})", run.scenario) for run in runs),
+        show_progress=not args.no_progress,
+    )
     executor = (
         DaskExecutor(args.scheduler)
         if args.executor == "dask"
@@ -290,13 +308,35 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     folder = runs[0].scenario.output.folder / Path(args.sweep).stem
     output_folder(folder, f"{args.sweep}: the base scenario's output.folder")
     result = run_sweep(runs, folder, executor, show_progress=not args.no_progress)
-    failed = int((result.table["status"] != "completed").sum()) if len(result.table) else 0
+    table = result.table
+    bad = table[table["status"] != "completed"] if len(table) else table
     print(
         f"{len(runs)} runs: {result.ran} dispatcher run(s) done now, {result.reused} "
-        f"already complete; {failed} not completed"
+        f"already complete; {len(bad)} not completed"
     )
     print(f"results: {folder / 'results.parquet'} (and results.csv)")
-    return 0 if failed == 0 else 1
+    if len(bad):
+        print(f"not completed: {_not_completed(bad)}")
+    return 0 if len(bad) == 0 else 1
+
+
+def _params(params: dict) -> str:
+    from rhcsumo.errors import clip
+
+    return ", ".join(f"{k}={clip(v, 40, quote=False)}" for k, v in params.items())
+
+
+def _not_completed(table, shown: int = 5) -> str:
+    """The runs that did not complete, with why, on one line (the first ``shown``)."""
+    from rhcsumo.errors import clip
+
+    parts = []
+    for row in table.head(shown).itertuples():
+        where = f" in {row.failed_in}" if isinstance(getattr(row, "failed_in", None), str) else ""
+        reason = clip(getattr(row, "reason", "") or "", 160, quote=False)
+        parts.append(f"{row.folder} {row.status}{where}: {reason}")
+    more = f"; and {len(table) - shown} more (results.csv)" if len(table) > shown else ""
+    return "; ".join(parts) + more
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import resource
 import time
 from collections.abc import Callable
@@ -80,9 +81,12 @@ def run_dispatcher(
     they are missing is ``status: skipped``, with what is missing and how to get it. Ctrl-C
     writes what was recorded with ``status: interrupted`` and re-raises.
     """
+    run_dir = run_dir.resolve()
+    network_file = Path(network_file).resolve()
     run_dir.mkdir(parents=True, exist_ok=False)
-    if capture_console:
+    if capture_console:  # a process of its own: relative outputs of sumo_options land here
         redirect_console(run_dir / "console.log")
+        os.chdir(run_dir)
     cfg = next(d for d in scenario.dispatchers if dispatcher_label(d) == label)
     started_at = datetime.now(UTC)
     wall_start = time.perf_counter()

@@ -122,22 +122,64 @@ def test_teleports_are_counted_by_reason(tmp_path: Path):
     assert "stuck in a jam (gridlock)" in done.stdout  # in the comparison
 
 
+FAILING = """
+from rhcsumo.control.dispatcher import BaseDispatcher
+
+
+class Failing(BaseDispatcher):
+    def __init__(self, context, fail=False):
+        super().__init__(context)
+        self.fail = fail
+
+    def plan(self, *args, **kwargs):
+        if self.fail:
+            raise RuntimeError("this dispatcher fails on purpose")
+        return super().plan(*args, **kwargs)
+"""
+
+
 def test_a_failed_run_does_not_stop_the_other_runs_of_a_sweep(tmp_path: Path):
-    base = GRID_RHC.replace("[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]", "[{kind: nearest}]")
+    (tmp_path / "failing.py").write_text(FAILING)
+    base = GRID_RHC.replace(
+        "[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
+        "[{kind: custom, name: f, class: failing.py:Failing}]",
+    )
     write_scenario(tmp_path, base + f"output: {{folder: {tmp_path / 'out'}}}\n", "base.yaml")
     sweep = write_scenario(
-        tmp_path,
-        'base: base.yaml\naxes:\n  simulation.sumo_options: [["--no-such-option"], []]\n',
-        "sweep.yaml",
+        tmp_path, "base: base.yaml\naxes:\n  dispatchers.f.options.fail: [true, false]\n", "s.yaml"
     )
     done = run_cli("sweep", str(sweep), "--no-progress")
     assert done.returncode == 1
     assert "1 not completed" in done.stdout
-    table = pd.read_parquet(tmp_path / "out" / "sweep" / "results.parquet")
+    last = done.stdout.strip().splitlines()[-1]
+    assert last.startswith("not completed: ") and "/f failed in simulation" in last
+    assert "this dispatcher fails on purpose" in last
+    table = pd.read_parquet(tmp_path / "out" / "s" / "results.parquet")
     assert table["status"].tolist() == ["failed", "completed"]
     assert table["failed_in"].iloc[0] == "simulation" and table["reason"].iloc[0]
-    markers = sorted(p.parent.name for p in (tmp_path / "out" / "sweep").glob("*/complete.json"))
+    markers = sorted(p.parent.name for p in (tmp_path / "out" / "s").glob("*/complete.json"))
     assert markers == [table["run_id"].iloc[1]]
+
+
+def test_a_sweep_checks_every_run_before_the_first_starts(tmp_path: Path):
+    base = GRID_RHC.replace("[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]", "[{kind: nearest}]")
+    write_scenario(tmp_path, base + f"output: {{folder: {tmp_path / 'out'}}}\n", "base.yaml")
+    cases = {
+        # SUMO refuses an option of the second run
+        'axes:\n  simulation.sumo_options: [[], ["--no-such-option"]]\n': "No option with the name",
+        # the second run's grid leaves regions with demand but no edge
+        "set:\n  demand.rate_per_region_per_hour: 30\n  fleet: {size: 12}\n"
+        "axes:\n  regions.grid: [[2, 2], [20, 20]]\n": "has no taxi-usable edge",
+    }
+    for body, message in cases.items():
+        sweep = write_scenario(tmp_path, f"base: base.yaml\n{body}", "s.yaml")
+        started = time.monotonic()
+        done = run_cli("sweep", str(sweep), "--no-progress")
+        assert done.returncode == 2, done.stderr
+        (line,) = done.stderr.strip().splitlines()
+        assert line.startswith(f"error: {sweep} (run ") and message in line, line
+        assert time.monotonic() - started < 60
+        assert not list((tmp_path / "out").glob("s/*/*/summary.json"))  # no run started
 
 
 # ----------------------------------------------------------------------------- interruption
