@@ -53,7 +53,12 @@ def sha256_of(path: str | Path) -> str:
 
 def _nearest_existing(path: Path) -> Path:
     """The path itself or its nearest ancestor that exists (a broken link does not)."""
-    while not path.exists() and path != path.parent:
+    while path != path.parent:
+        try:
+            if path.exists():
+                break
+        except OSError:  # e.g. a name too long to look up: it does not exist either
+            pass
         path = path.parent
     return path
 

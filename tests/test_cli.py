@@ -167,7 +167,7 @@ CASES = [
         "bad-name",
         validate("name=bad name"),
         "error",
-        ("name: String should match pattern", "'bad name'"),
+        ("name: must be a folder name of letters, digits and _ . -", "'bad name'"),
         {"s.yaml": GRID},
     ),
     # --- keys, types and ranges
@@ -409,7 +409,10 @@ CASES = [
         "traces-only-bad-lines",
         ("learn-demand", "@TMP@/h.yaml", "--no-progress"),
         "error",
-        ("new_a.txt: no valid record (all 3 lines were rejected: blank 1, field_count 1, not_a_number 1)", "fix or remove the file"),
+        (
+            "new_a.txt: no valid record (all 3 lines were rejected: blank 1, field_count 1, not_a_number 1)",
+            "fix or remove the file",
+        ),
         {"h.yaml": HISTORY, "traces/new_a.txt": "37.7 -122.4 0\nhello world 1 2\n\n"},
     ),
     Case(

@@ -15,7 +15,7 @@ from rhcsumo.config.base import _Strict
 
 log = logging.getLogger(__name__)
 
-_NAME = r"^[A-Za-z0-9_.-]+$"
+_NAME = r"^[A-Za-z0-9_.-]*[A-Za-z0-9_-][A-Za-z0-9_.-]*$"  # a folder name: not . or ..
 
 # Kinds that were renamed: the old name is still accepted, with a warning, as the new one.
 RENAMED_KINDS = {"none": "nearest"}
@@ -27,7 +27,7 @@ class NearestDispatcherConfig(_Strict):
     they dropped off. ``none`` is its old name: accepted, with a warning, as ``nearest``."""
 
     kind: Literal["nearest", "none"]
-    name: str | None = Field(None, pattern=_NAME)
+    name: str | None = Field(None, pattern=_NAME, max_length=100)
 
     @field_validator("kind")
     @classmethod
@@ -54,7 +54,7 @@ class CruiseDispatcherConfig(_Strict):
     line), else it keeps waiting."""
 
     kind: Literal["cruise"]
-    name: str | None = Field(None, pattern=_NAME)
+    name: str | None = Field(None, pattern=_NAME, max_length=100)
     hail_radius_m: float = Field(200.0, gt=0, le=100_000)
 
 
@@ -62,7 +62,7 @@ class SumoGreedyDispatcherConfig(_Strict):
     """SUMO's own ``device.taxi`` dispatch, measured in the same harness."""
 
     kind: Literal["sumo-greedy"]
-    name: str | None = Field(None, pattern=_NAME)
+    name: str | None = Field(None, pattern=_NAME, max_length=100)
     algorithm: Literal["greedy", "greedyClosest", "greedyShared", "routeExtension"] = "greedy"
     routing_algorithm: Literal["dijkstra", "astar", "CH", "CHWrapper"] = "dijkstra"
 
@@ -88,7 +88,7 @@ class RhcDispatcherConfig(_Strict):
     """
 
     kind: Literal["rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust"]
-    name: str | None = Field(None, pattern=_NAME)
+    name: str | None = Field(None, pattern=_NAME, max_length=100)
     horizon_steps: int = Field(2, ge=1, le=24)
     alpha_m: float = Field(3000.0, gt=0, le=1_000_000)
     beta_per_km: float = Field(0.005, ge=0, le=1e6)
@@ -106,7 +106,7 @@ class HistoricalDispatcherConfig(_Strict):
     fleet (the paper's "no dispatch" reference): their idle km and supply-demand mismatch."""
 
     kind: Literal["historical"]
-    name: str | None = Field(None, pattern=_NAME)
+    name: str | None = Field(None, pattern=_NAME, max_length=100)
 
 
 def check_unique_labels(dispatchers: list[Any]) -> None:
@@ -173,7 +173,7 @@ class CustomDispatcherConfig(_Strict):
     model_config = ConfigDict(populate_by_name=True)
 
     kind: Literal["custom"]
-    name: str | None = Field(None, pattern=_NAME)
+    name: str | None = Field(None, pattern=_NAME, max_length=100)
     class_path: str = Field(alias="class", min_length=3, max_length=1000)
     options: dict[str, Any] = Field(default_factory=dict)
 

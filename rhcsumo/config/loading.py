@@ -113,6 +113,8 @@ def _describe(error: dict[str, Any], model: type[BaseModel] | None = None) -> st
     if kind == "missing":
         return f"{where}: required key is missing"
     message = str(error["msg"])
+    if kind == "string_pattern_mismatch" and "A-Za-z0-9_.-" in str(error.get("ctx", {})):
+        message = "must be a folder name of letters, digits and _ . - (not only dots)"
     for pattern, replacement in _MESSAGE_REWRITES:
         message = pattern.sub(replacement, message)
     got = error.get("input")

@@ -51,7 +51,7 @@ def default_baseline(dispatchers: Iterable[tuple[str, str]]) -> str | None:
 class HistoryScenario(_Strict):
     """The sections that ``learn-demand`` reads; a full :class:`Scenario` has them too."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]*[A-Za-z0-9_-][A-Za-z0-9_.-]*$", max_length=100)
     regions: RegionsConfig = Field(default_factory=RegionsConfig)
     dispatch: DispatchConfig = Field(default_factory=DispatchConfig)
     history: HistoryConfig = Field(default_factory=HistoryConfig)
