@@ -215,7 +215,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from rhcsumo.config.loading import load_scenario
     from rhcsumo.experiment.batch import run_scenario
-    from rhcsumo.experiment.replications import replication_overrides, single_replication
+    from rhcsumo.experiment.preflight import check_runs
+    from rhcsumo.experiment.replications import (
+        replication_overrides,
+        replication_runs,
+        single_replication,
+    )
     from rhcsumo.files import output_folder
     from rhcsumo.report.comparison import comparison_markdown
 
@@ -224,8 +229,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     replications = replication_overrides(args.replications, args.dates, args.baseline)
     scenario = load_scenario(args.scenario, [*args.overrides, *replications])
     output_folder(scenario.output.folder, "output.folder")
-    _check_sumo(scenario)
     single = single_replication(scenario)
+    # the inputs of every run, as validate checks them, before the first run starts
+    if single is None:
+        checks = [
+            (f"{args.scenario} (replication {_params(run.params)})", run.scenario)
+            for run in replication_runs(scenario)
+        ]
+    else:
+        checks = [(str(args.scenario), single)]
+    check_runs(checks, show_progress=not args.no_progress and len(checks) > 1)
     if single is None:
         return _run_replications(scenario, args)
     scenario = single
@@ -245,21 +258,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if summary.get("status") == "skipped":
             print(f"warning: {label} skipped: {summary.get('reason', '')}", file=sys.stderr)
     return 0 if result.all_completed else 1
-
-
-def _check_sumo(scenario: Scenario) -> None:
-    """SUMO's refusals of the scenario's options, before any run starts (exit status 2)."""
-    import tempfile
-
-    from rhcsumo.experiment.batch import network_file_for
-    from rhcsumo.experiment.preflight import check_sumo
-    from rhcsumo.sim.preflight import check_static
-
-    sim = scenario.simulation
-    check_static(sim.sumo_options, sim.gui)
-    if sim.sumo_options:
-        with tempfile.TemporaryDirectory(prefix="rhcsumo-options-") as tmp:
-            check_sumo(scenario, network_file_for(scenario, Path(tmp)))
 
 
 def _run_replications(scenario: Scenario, args: argparse.Namespace) -> int:

@@ -72,6 +72,8 @@ def check_runs(runs: Iterable[tuple[str, Scenario]], show_progress: bool = True)
         bar = tqdm(runs, desc="checking inputs", unit="run", disable=not show_progress)
         for label, scenario in bar:
             scenario, _ = runnable_dispatchers(scenario)
+            if not scenario.dispatchers:
+                continue  # each needs the traces, which are missing: the runs are skipped
             key = inputs_key(scenario)
             pending = [
                 cfg
