@@ -171,10 +171,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from rhcsumo.experiment.batch import network_file_for
     from rhcsumo.experiment.inputs import runnable_dispatchers
     from rhcsumo.experiment.preflight import check_scenario
-    from rhcsumo.files import output_folder
+    from rhcsumo.files import cache_folder, output_folder
 
     scenario = load_scenario(args.scenario, args.overrides)
     output_folder(scenario.output.folder, "output.folder", create=False)
+    cache_folder(scenario.history.cache_dir, create=False)
     scenario, skipped = runnable_dispatchers(scenario)
     for label, reason in skipped.items():
         print(f"warning: {label} would be skipped: {reason}", file=sys.stderr)
@@ -221,7 +222,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         replication_runs,
         single_replication,
     )
-    from rhcsumo.files import output_folder
+    from rhcsumo.files import cache_folder, output_folder
     from rhcsumo.report.comparison import comparison_markdown
 
     if args.jobs is not None and args.jobs < 1:
@@ -229,6 +230,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     replications = replication_overrides(args.replications, args.dates, args.baseline)
     scenario = load_scenario(args.scenario, [*args.overrides, *replications])
     output_folder(scenario.output.folder, "output.folder")
+    cache_folder(scenario.history.cache_dir)
     single = single_replication(scenario)
     # the inputs of every run, as validate checks them, before the first run starts
     if single is None:
@@ -285,7 +287,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from rhcsumo.experiment.preflight import check_runs
     from rhcsumo.experiment.sweep import run_sweep
     from rhcsumo.experiment.sweep_spec import load_sweep
-    from rhcsumo.files import output_folder
+    from rhcsumo.files import cache_folder, output_folder
 
     if args.jobs is not None and args.jobs < 1:
         raise RhcsumoError(f"--jobs must be >= 1 (got {args.jobs})")
@@ -305,6 +307,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     folder = runs[0].scenario.output.folder / Path(args.sweep).stem
     output_folder(folder, f"{args.sweep}: the base scenario's output.folder")
+    for cache in {run.scenario.history.cache_dir for run in runs}:
+        cache_folder(cache)
     result = run_sweep(runs, folder, executor, show_progress=not args.no_progress)
     table = result.table
     bad = table[table["status"] != "completed"] if len(table) else table
@@ -368,10 +372,11 @@ def _cmd_learn_demand(args: argparse.Namespace) -> int:
     from rhcsumo.config.loading import load_history_scenario
     from rhcsumo.demand.learning import learn_demand
     from rhcsumo.demand.learning_report import summary_lines, write_outputs
-    from rhcsumo.files import output_file, output_folder
+    from rhcsumo.files import cache_folder, output_file, output_folder
 
     scenario = load_history_scenario(args.scenario, args.overrides)
     output_folder(scenario.history_folder, "output.folder")
+    cache_folder(scenario.history.cache_dir)
     output_folder(scenario.model_path.parent, "history.model")
     output_file(scenario.model_path, "history.model")
     result = learn_demand(scenario, progress=not args.no_progress)

@@ -15,7 +15,10 @@ MAX_QUOTED = 100
 def clip(value: Any, limit: int = MAX_QUOTED, quote: bool = True) -> str:
     """``repr(value)`` (``str`` without ``quote``), cut to about ``limit`` characters with the
     length of what was cut."""
-    text = repr(value) if quote else str(value)
+    try:
+        text = repr(value) if quote else str(value)
+    except ValueError:  # an int of more digits than Python prints
+        text = f"<a {type(value).__name__} too long to print>"
     if len(text) <= limit:
         return text
     return f"{text[: limit - 1]}… ({len(text):,} characters)"
@@ -66,6 +69,11 @@ class TraceError(RhcsumoError):
 
 class ModelError(RhcsumoError):
     """A learned demand model file is missing, malformed or of another version."""
+
+
+class TraceWindowError(TraceError):
+    """The traces are there but hold nothing for the run's window (no trip, or the window lies
+    outside them); trace demand falls back to the learned model like missing traces do."""
 
 
 class TracesMissingError(TraceError):

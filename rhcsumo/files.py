@@ -74,6 +74,12 @@ def output_folder(path: Path, key: str, create: bool = True) -> Path:
         raise ConfigError(f"{key} {clip(str(path))}: a path cannot hold a NUL character")
     path = Path(os.path.abspath(path))
     try:
+        broken = path.is_symlink() and not path.exists()
+    except OSError:  # a name too long to look up: found below
+        broken = False
+    if broken:
+        raise ConfigError(f"{where}: a broken symbolic link (to {os.readlink(path)})")
+    try:
         existing = _nearest_existing(path)
         if not existing.is_dir():
             what = "is a file" if existing == path else f"is under {existing}, which is a file"
@@ -106,14 +112,78 @@ def output_folder(path: Path, key: str, create: bool = True) -> Path:
     return path
 
 
+# The longest suffix a writer adds to a file's name while writing it (``.tmp.npz``,
+# ``.partial``, ``.tmp<pid>``).
+TEMPORARY_SUFFIX = 16
+
+
+def cache_folder(path: Path | None, create: bool = True) -> None:
+    """:func:`output_folder` for ``history.cache_dir`` (None: no cache)."""
+    if path is not None:
+        output_folder(path, "history.cache_dir", create=create)
+
+
 def output_file(path: Path, key: str) -> Path:
-    """Check that ``path`` can be a file a command writes: not a folder, in a folder that exists
-    and can be written; a one-line ConfigError naming ``key`` otherwise."""
+    """Check that ``path`` can be a file a command writes: not a folder, with a name the file
+    system takes (with a writer's temporary suffix), in a folder that exists and can be
+    written; a one-line ConfigError naming ``key`` otherwise."""
     path = Path(path)
-    if path.is_dir():
-        raise ConfigError(f"{key} {clip(str(path), quote=False)}: is a folder; give a file name")
+    where = f"{key} {clip(str(path), quote=False)}"
+    if "\0" in str(path):
+        raise ConfigError(f"{key} {clip(str(path))}: a path cannot hold a NUL character")
     folder = Path(os.path.abspath(path)).parent
-    if not folder.is_dir():
-        raise ConfigError(f"{key} {clip(str(path), quote=False)}: folder {folder} does not exist")
+    existing = _nearest_existing(folder)
+    if existing != folder:
+        what = "is a file" if existing.exists() and not existing.is_dir() else "does not exist"
+        shown = existing if what == "is a file" else folder
+        raise ConfigError(f"{where}: folder {clip(str(shown), quote=False)} {what}")
+    try:
+        if path.is_dir():
+            raise ConfigError(f"{where}: is a folder; give a file name")
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except OSError as exc:
+        raise ConfigError(f"{where}: {exc.strerror or exc}") from None
+    if len(os.fsencode(path.name)) + TEMPORARY_SUFFIX > limit:
+        raise ConfigError(
+            f"{where}: the name is longer than the file system allows ({limit} bytes, with "
+            f"{TEMPORARY_SUFFIX} for the temporary file it is written to)"
+        )
     output_folder(folder, key, create=False)
     return path
+
+
+# The values an array file (.npz) may hold in all: 2 GB of float64, far above a city's model.
+MAX_NPZ_VALUES = 250_000_000
+
+
+def npz_shapes(path: Path) -> dict[str, tuple[tuple[int, ...], str]]:
+    """Each array's shape and dtype in a ``.npz`` file, read from the headers without loading
+    the arrays; ValueError if the file is not a zip of ``.npy`` arrays, or if it holds more
+    than :data:`MAX_NPZ_VALUES` values (a file of a few MB can unpack to many GB)."""
+    import zipfile
+
+    import numpy as np
+
+    shapes: dict[str, tuple[tuple[int, ...], str]] = {}
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for info in archive.infolist():
+                if not info.filename.endswith(".npy"):
+                    continue
+                with archive.open(info) as handle:
+                    major, _ = np.lib.format.read_magic(handle)
+                    read = (
+                        np.lib.format.read_array_header_1_0
+                        if major == 1
+                        else np.lib.format.read_array_header_2_0
+                    )
+                    shape, _, dtype = read(handle)
+                shapes[info.filename[: -len(".npy")]] = (tuple(shape), str(dtype))
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        raise ValueError(f"not a .npz file of arrays ({exc})") from None
+    total = sum(math.prod(shape) for shape, _ in shapes.values())
+    if total > MAX_NPZ_VALUES:
+        raise ValueError(
+            f"its arrays hold {total:,} values, more than the limit of {MAX_NPZ_VALUES:,}"
+        )
+    return shapes

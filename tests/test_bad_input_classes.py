@@ -393,6 +393,9 @@ MISTAKES = {
     "header": lambda lat, lon, occ, t: "lat lon occupancy time",
     "blank": lambda lat, lon, occ, t: "   ",
     "occupancy": lambda lat, lon, occ, t: f"{lat} {lon} 7 {t}",
+    "comma_separated": lambda lat, lon, occ, t: f"{lat},{lon},{occ},{t}",
+    "time_not_integer": lambda lat, lon, occ, t: f"{lat} {lon} {occ} {t}.0",
+    "not_a_number": lambda lat, lon, occ, t: f"{lat} {lon} {occ} 0x{t:x}",
 }
 
 

@@ -4,6 +4,7 @@ dates and lon/lat boxes.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -15,9 +16,13 @@ from pydantic import (
     ValidationInfo,
 )
 
+from rhcsumo.errors import clip
+
 
 def _resolve_path(value: Any, info: ValidationInfo) -> Any:
     """Turn a string into a Path relative to the scenario file's folder (from the context)."""
+    if isinstance(value, str) and "\0" in value:
+        raise ValueError("a path cannot hold a NUL character")
     if isinstance(value, str):
         try:
             value = Path(value).expanduser()
@@ -53,19 +58,30 @@ def _check_lonlat_box(box: list[float], key: str) -> None:
         )
 
 
+_ISO_DATE = re.compile(r"^[0-9]{4}-[0-9]{2}-[0-9]{2}$")
+
+
 def _check_date(value: str) -> str:
+    """The date as YYYY-MM-DD, exactly (Python also reads 20080520 and 2008-W21-2, which would
+    defeat every comparison of dates as text)."""
     import datetime
 
     try:
+        if not _ISO_DATE.match(value):
+            raise ValueError
         datetime.date.fromisoformat(value)
     except ValueError:
-        raise ValueError(f"must be a date YYYY-MM-DD (got {value!r})") from None
+        raise ValueError(f"must be a date YYYY-MM-DD (got {clip(value)})") from None
     return value
 
 
 def _date_to_text(value: Any) -> Any:
     import datetime
 
+    if isinstance(value, datetime.datetime):
+        raise ValueError(f"must be a date YYYY-MM-DD, without a time (got {clip(str(value))})")
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        raise ValueError(f"must be a date YYYY-MM-DD (got {clip(value)})")
     return value.isoformat() if isinstance(value, datetime.date) else value
 
 

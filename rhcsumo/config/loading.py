@@ -167,7 +167,7 @@ def parse_key_path(key: str, source: str) -> list[str | int]:
         raise ConfigError(f"{source}: empty key in the path {clip(key)}")
     if "=" in key:
         raise ConfigError(f"{source}: a key path has no '=' (got {clip(key)})")
-    return [int(p) if p.isdigit() else p for p in key.split(".")]
+    return [int(p) if p.isascii() and p.isdigit() else p for p in key.split(".")]
 
 
 def apply_override(data: dict[str, Any], text: str) -> dict[str, Any]:
@@ -265,6 +265,7 @@ _FLOAT = re.compile(
 # How many values a file may expand to through its aliases (*name): far more than any
 # scenario, far less than an "entity expansion" file of nested aliases needs.
 MAX_YAML_VALUES = 100_000
+MAX_YAML_CHARACTERS = 1_000_000  # a scenario file is a few kB; a zone list a few hundred
 _REPLACED = ("bool", "int", "float")  # the resolvers replaced by the three above
 
 
@@ -277,6 +278,38 @@ class _ScenarioLoader(yaml.SafeLoader):
         first: [(tag, regexp) for tag, regexp in resolvers if not tag.endswith(_REPLACED)]
         for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
     }
+
+    def flatten_mapping(self, node: yaml.MappingNode) -> None:
+        """YAML's merge key ``<<``: the mapping's own keys win over merged ones, and of the
+        merged mappings (``<<: [*a, *b]``) the earlier wins, as the merge spec says (PyYAML's
+        own version lets key length decide). One ``<<`` per mapping."""
+        merged: list[tuple[yaml.Node, yaml.Node]] = []
+        own: list[tuple[yaml.Node, yaml.Node]] = []
+        merges = 0
+        for key_node, value_node in node.value:
+            if key_node.tag != "tag:yaml.org,2002:merge":
+                if key_node.tag == "tag:yaml.org,2002:value":
+                    key_node.tag = "tag:yaml.org,2002:str"
+                own.append((key_node, value_node))
+                continue
+            merges += 1
+            if merges > 1:
+                raise yaml.constructor.ConstructorError(
+                    None, None, "a second '<<' in one mapping; merge a list: <<: [*a, *b]",
+                    key_node.start_mark,
+                )  # fmt: skip
+            sources = (
+                value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node]
+            )
+            for source in reversed(sources):  # the earliest last: it overrides the later ones
+                if not isinstance(source, yaml.MappingNode):
+                    raise yaml.constructor.ConstructorError(
+                        None, None, "'<<' merges mappings (or a list of them) only",
+                        source.start_mark,
+                    )  # fmt: skip
+                self.flatten_mapping(source)
+                merged.extend(source.value)
+        node.value = merged + own
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         first_line: dict[Any, int] = {}
@@ -312,6 +345,8 @@ def _int(loader: yaml.SafeLoader, node: yaml.Node) -> int | str:
     text = str(loader.construct_scalar(node))
     digits = text.replace("_", "").lstrip("+-")
     base = {"0x": 16, "0o": 8, "0b": 2}.get(digits[:2], 10)
+    if len(digits) > 40:  # no scenario number has so many digits: text, which a key refuses
+        return text
     try:
         value = int(digits[2:] if base != 10 else digits, base)
     except ValueError:  # only underscores after 0x: text, which a number key refuses
@@ -367,6 +402,10 @@ def _expanded_size(root: yaml.Node) -> int:
 def load_yaml_text(text: str) -> Any:
     """Parse YAML text as a scenario reads it (safe; YAML 1.2 numbers; impossible dates stay
     text; a repeated key, or aliases that expand past :data:`MAX_YAML_VALUES`, is an error)."""
+    if len(text) > MAX_YAML_CHARACTERS:
+        raise yaml.YAMLError(
+            f"{len(text):,} characters, more than the {MAX_YAML_CHARACTERS:,} of any scenario"
+        )
     loader = _ScenarioLoader(text)
     try:
         node = loader.get_single_node()
@@ -381,6 +420,8 @@ def load_yaml_text(text: str) -> Any:
                 node.start_mark,
             )
         return loader.construct_document(node)
+    except RecursionError:
+        raise yaml.YAMLError("nested too deeply") from None
     finally:
         loader.dispose()
 

@@ -35,6 +35,7 @@ import pandas as pd
 
 from rhcsumo.demand import history
 from rhcsumo.errors import ModelError, clip
+from rhcsumo.files import npz_shapes
 from rhcsumo.network.regions import Partition, partition_from_dict
 
 MODEL_VERSION = 1
@@ -111,6 +112,11 @@ class DemandModel:
     @classmethod
     def load(cls, path: str | Path) -> DemandModel:
         path = Path(path)
+        if path.is_file():
+            try:
+                npz_shapes(path)
+            except ValueError as exc:
+                raise ModelError(f"{path}: not a demand model file ({exc})") from None
         try:
             # our own handle: np.load leaves its file open when the zip is corrupt
             with path.open("rb") as handle, np.load(handle, allow_pickle=False) as data:

@@ -34,7 +34,7 @@ from rhcsumo.config.limits import MAX_REQUESTS
 from rhcsumo.demand import history
 from rhcsumo.demand.model import DemandModel
 from rhcsumo.demand.synthetic import REQUEST_COLUMNS, warn_if_no_requests
-from rhcsumo.errors import ConfigError, ModelError, TraceError
+from rhcsumo.errors import ConfigError, ModelError, TraceWindowError
 from rhcsumo.network.geo import GeoNetwork
 
 log = logging.getLogger(__name__)
@@ -60,7 +60,7 @@ def check_window_covered(trips: pd.DataFrame, date: str, begin_s: float, end_s: 
     ``begin_s`` to ``end_s``); warn when they cover only part of it."""
     times = trips["pickup_time"].to_numpy()
     if times.size == 0:
-        raise TraceError(
+        raise TraceWindowError(
             "the traces hold no trip (a pickup followed by a drop-off), so trace demand has no "
             "request; check history.traces, or use demand.kind: model"
         )
@@ -70,7 +70,7 @@ def check_window_covered(trips: pd.DataFrame, date: str, begin_s: float, end_s: 
     window = f"demand.date {date}, {clock_text(begin_s)}-{clock_text(end_s)}"
     covers = f"the traces' trips run from {_local(first)} to {_local(last)} local time"
     if end <= first or start > last:
-        raise TraceError(
+        raise TraceWindowError(
             f"{window} is outside the traces: {covers}; choose a date in that range, or "
             "demand.kind: model to draw requests from the learned model"
         )

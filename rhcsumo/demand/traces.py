@@ -15,12 +15,14 @@ when it
 - ``blank``: is empty or only white space;
 - ``header``: has no field that is a number (a column header such as ``lat lon occupancy
   time``);
+- ``comma_separated``: has its fields separated by commas or semicolons, not spaces;
 - ``field_count``: does not have exactly four whitespace-separated fields;
-- ``not_a_number``: has a field that is not a finite number, or a time that is not a 64-bit
-  integer;
+- ``not_a_number``: has a field that is not a finite decimal number in ASCII (``0x1F``,
+  ``1_000`` and full-width digits are not), or a time beyond 64 bits;
+- ``time_not_integer``: has a time that is a number but not a whole one (``1211033530.0``);
 - ``occupancy``: has an occupancy other than 0 or 1;
 - ``time_in_milliseconds``: has a time that is a plausible Unix time in milliseconds (or
-  microseconds), not seconds;
+  micro- or nanoseconds), not seconds;
 - ``time_out_of_range``: has a time before 1990 or from 2100 on, in seconds or any such unit;
 - ``swapped_lat_lon``: lies outside the valid area, but inside it with latitude and longitude
   swapped (the columns are latitude first);
@@ -30,8 +32,8 @@ when it
   one in file order is kept).
 
 Files in the folder that are not named ``new_<cabid>.txt[.gz]`` are counted as ignored, with
-samples. A trace file that is a folder, a broken symbolic link or a loop of links, and a folder
-that cannot be listed, are errors naming the path.
+samples. A trace file that is a folder, a broken symbolic link or a loop of links, UTF-16 text,
+and a folder that cannot be listed, are errors naming the path.
 
 The parsed records are cached as Parquet under a key made of every input file's name, size and
 modification time, the loader version and the valid area, so a changed file invalidates the cache.
@@ -65,7 +67,7 @@ from rhcsumo.errors import TraceError, TracesMissingError
 log = logging.getLogger(__name__)
 
 # Bump when parsing or validation changes: old caches then no longer match.
-LOADER_VERSION = 3  # 3: blank, header, time unit and range, swapped lat/lon kinds
+LOADER_VERSION = 4  # 4: ASCII decimal fields only; comma-separated and non-integer time kinds
 
 # (lon_min, lat_min, lon_max, lat_max): the San Francisco Bay Area, generously.
 BAY_AREA = (-123.5, 36.5, -121.0, 39.0)
@@ -73,8 +75,10 @@ BAY_AREA = (-123.5, 36.5, -121.0, 39.0)
 BAD_KINDS = (
     "blank",
     "header",
+    "comma_separated",
     "field_count",
     "not_a_number",
+    "time_not_integer",
     "occupancy",
     "time_in_milliseconds",
     "time_out_of_range",
@@ -85,6 +89,8 @@ BAD_KINDS = (
 # What each kind of rejected line most likely means, for the report.
 BAD_HINTS = {
     "header": "a column header",
+    "comma_separated": "fields separated by commas, not the spaces the format has",
+    "time_not_integer": "times with a fraction or an exponent, not whole seconds",
     "time_in_milliseconds": "times in milliseconds, not the seconds the format has",
     "time_out_of_range": "times before 1990 or after 2100",
     "swapped_lat_lon": "longitude first: the format is latitude longitude occupancy time",
@@ -163,7 +169,8 @@ class TraceReport:
             if self.bad[kind]
         ]
         if self.ignored_files:
-            parts.append(f"{self.ignored_files:,} other files (e.g. {self.ignored_samples[0]})")
+            files = "file" if self.ignored_files == 1 else "files"
+            parts.append(f"{self.ignored_files:,} other {files} (e.g. {self.ignored_samples[0]})")
         if not parts:
             return None
         return (
@@ -311,7 +318,9 @@ def _read_bytes(path: Path) -> bytes:
             with gzip.open(path, "rb") as handle:
                 return handle.read()
         return path.read_bytes()
-    except (OSError, EOFError, zlib.error) as exc:
+    except OSError as exc:
+        raise TraceError(f"{path}: cannot read the trace file ({exc.strerror or exc})") from None
+    except (EOFError, zlib.error) as exc:
         raise TraceError(f"{path}: cannot read the trace file ({exc})") from None
 
 
@@ -321,6 +330,8 @@ def _parse_fast(data: bytes) -> tuple[np.ndarray, ...] | None:
     Lines end at ``\\n`` (a ``\\r`` before it is dropped); Arrow would also end one at a lone
     ``\\r``, so a file with one goes slow, which counts lines the same way."""
     if not data.strip() or b"\r" in data.replace(b"\r\n", b"\n"):
+        return None
+    if data.translate(None, _FAST_BYTES):  # anything but digits, signs, dots, exponents, space
         return None
     try:
         table = pacsv.read_csv(
@@ -336,10 +347,20 @@ def _parse_fast(data: bytes) -> tuple[np.ndarray, ...] | None:
     return tuple(table.column(name).to_numpy() for name in ("lat", "lon", "occupied", "time"))
 
 
+# The bytes of a file the fast parser may read: anything else (a letter, "_", "0x", "nan",
+# non-ASCII digits) goes through the line parser, which has one grammar for every file.
+_FAST_BYTES = b"0123456789+-.eE \n"
+_DECIMAL = re.compile(r"^[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$", re.ASCII)
+_INTEGER = re.compile(r"^[+-]?[0-9]+$", re.ASCII)
+
+
 def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray, ...]:
     """Line by line, classifying each line that does not parse (only for files that need it)."""
     lat, lon, occ, time, line = [], [], [], [], []
-    bad: dict[str, list[int]] = {"blank": [], "header": [], "field_count": [], "not_a_number": []}
+    bad: dict[str, list[int]] = {
+        kind: [] for kind in ("blank", "header", "comma_separated", "field_count")
+    }
+    bad |= {"not_a_number": [], "time_not_integer": []}
     # lines end at "\n" only (str.splitlines would also split at form feeds and the like)
     lines = data.decode("utf-8", errors="replace").split("\n")
     if lines[-1] == "":
@@ -350,18 +371,23 @@ def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray
         if not fields:
             bad["blank"].append(number)
             continue
-        if not any(_is_number(f) for f in fields):
+        if len(fields) != 4 and len(re.split(r"[,;]", raw.strip())) == 4:
+            bad["comma_separated"].append(number)
+            continue
+        if not any(_DECIMAL.match(f) for f in fields):
             bad["header"].append(number)
             continue
         if len(fields) != 4:
             bad["field_count"].append(number)
             continue
-        try:
-            values = [float(f) for f in fields[:3]]
-            t = int(fields[3])
-        except ValueError:
+        if not all(_DECIMAL.match(f) for f in fields):
             bad["not_a_number"].append(number)
             continue
+        if not _INTEGER.match(fields[3]):
+            bad["time_not_integer"].append(number)
+            continue
+        values = [float(f) for f in fields[:3]]
+        t = int(fields[3])
         if not all(np.isfinite(values)) or not _INT64_MIN <= t <= _INT64_MAX:
             bad["not_a_number"].append(number)
             continue
@@ -382,21 +408,13 @@ def _parse_slow(data: bytes, name: str, report: TraceReport) -> tuple[np.ndarray
     )
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def _time_kinds(time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Masks of times that look like milliseconds or microseconds, and of the other times
     outside :data:`TIME_RANGE_S`."""
     low, high = TIME_RANGE_S
     outside = (time < low) | (time >= high)
     scaled = np.zeros(time.size, dtype=bool)
-    for factor in (1_000, 1_000_000):
+    for factor in (1_000, 1_000_000, 1_000_000_000):
         seconds = time // factor
         scaled |= outside & (seconds >= low) & (seconds < high)
     return scaled, outside & ~scaled
@@ -407,6 +425,11 @@ def parse_trace_file(path: Path, area: tuple[float, float, float, float] = BAY_A
     name = path.name
     report = TraceReport(folder=str(path.parent), files=1)
     data = _read_bytes(path)
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise TraceError(
+            f"{path}: UTF-16 text, not the ASCII lines the format has; convert it (iconv -f "
+            "UTF-16 -t ASCII)"
+        )
     fast = _parse_fast(data)
     if fast is not None:
         lat, lon, occ, time = fast

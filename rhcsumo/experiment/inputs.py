@@ -18,7 +18,14 @@ from rhcsumo.config.dispatchers import RHC_KINDS, dispatcher_label
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.demand.forecast import model_forecast, poisson_forecast, true_mobility
 from rhcsumo.demand.synthetic import initial_taxi_edges, poisson_requests
-from rhcsumo.errors import ConfigError, NetworkError, RhcsumoError, TraceError, TracesMissingError
+from rhcsumo.errors import (
+    ConfigError,
+    NetworkError,
+    RhcsumoError,
+    TraceError,
+    TracesMissingError,
+    TraceWindowError,
+)
 from rhcsumo.network.regions import Partition
 from rhcsumo.network.road import RoadNetwork, edges_by_region, load_network
 
@@ -242,7 +249,9 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             trips = history.trips(traces.records, cfg.gap_s)
             # a window outside the traces falls back like missing traces do
             check_window_covered(trips, demand.date, sim.begin_s, sim.end_s)
-        except TraceError as exc:
+        except (TracesMissingError, TraceWindowError) as exc:
+            # missing, or nothing for the window: fall back; traces that cannot be read are an
+            # error (a corrupt file is not missing traces)
             traces = None
             if demand.fallback == "error":
                 raise

@@ -105,7 +105,12 @@ def axis_values(key: str, spec: Any, source: str) -> list[Any]:
         step = spec.get("step", 1)
         if step == 0 or (stop - start) * step < 0:
             raise ConfigError(f"{where}: step {step} never gets from {start} to {stop}")
-        _check_runs(math.ceil((stop - start) / step), where)
+        count = (stop - start) / step
+        if not math.isfinite(count) or count > MAX_RUNS:
+            raise ConfigError(
+                f"{where}: {count:,.3g} runs, more than the limit of {MAX_RUNS:,}; split the "
+                "sweep into parts"
+            )
         values = np.arange(start, stop, step)
         if values.size == 0:
             raise ConfigError(f"{where}: the range is empty")

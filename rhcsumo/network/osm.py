@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from rhcsumo.errors import NetworkError
+from rhcsumo.errors import NetworkError, clip
 from rhcsumo.files import write_json
 from rhcsumo.network.graph import largest_strongly_connected
 from rhcsumo.network.road import MIN_EDGE_LENGTH_M
@@ -128,8 +128,10 @@ def build_network(
     out_dir = Path(out_dir)
     _check_readable(osm_path)
     name = name if name is not None else _stem(osm_path)
-    if not name or name in (".", "..") or "/" in name or os.sep in name:
-        raise NetworkError(f"network name must be a plain file name (got {name!r})")
+    if not name or name in (".", "..") or "/" in name or os.sep in name or "\0" in name:
+        raise NetworkError(f"network name must be a plain file name (got {clip(name)})")
+    if len(os.fsencode(name)) > 100:
+        raise NetworkError(f"network name must be at most 100 bytes (got {len(name)} characters)")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -39,7 +39,7 @@ from rhcsumo.config.loading import (
 )
 from rhcsumo.config.replay import ReplayScenario
 from rhcsumo.errors import ConfigError
-from rhcsumo.files import output_folder, write_json, write_parquet
+from rhcsumo.files import cache_folder, output_folder, write_json, write_parquet
 
 log = logging.getLogger("rhcsumo")
 
@@ -173,6 +173,8 @@ def run_replay(
     first = variants[0][1]
     name = Path(path).stem if len(variants) > 1 else first.name
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    for scenario in {id(s): s for _, s in variants}.values():
+        cache_folder(scenario.history.cache_dir)
     base = output_folder(out_root or first.output.folder / name, "output.folder")
     root = base / stamp
     root.mkdir(exist_ok=False)

@@ -155,6 +155,8 @@ def test_each_kind_of_bad_line_is_counted_with_samples(tmp_path: Path, caplog):
         "37.78 -122.41 0 32503680000",  # 15 time_out_of_range (the year 3000)
         f"37.78 -122.41 0 -{t}",  # 16 time_out_of_range
         f"-122.41 37.78 0 {t + 600}",  # 17 swapped_lat_lon
+        f"37.78,-122.41,0,{t + 660}",  # 18 comma_separated
+        f"37.78 -122.41 0 0x{t + 720:x}",  # 19 not_a_number (no hexadecimal times)
     ]
     with gzip.open(folder / "new_c.txt.gz", "wt") as handle:
         handle.write("\n".join(lines) + "\n")
@@ -166,8 +168,10 @@ def test_each_kind_of_bad_line_is_counted_with_samples(tmp_path: Path, caplog):
     assert report.bad == {
         "blank": 1,
         "header": 1,
+        "comma_separated": 1,
         "field_count": 2,
         "not_a_number": 3,
+        "time_not_integer": 1,
         "occupancy": 2,
         "time_in_milliseconds": 2,
         "time_out_of_range": 2,
@@ -178,9 +182,11 @@ def test_each_kind_of_bad_line_is_counted_with_samples(tmp_path: Path, caplog):
     assert report.samples["field_count"] == ["new_c.txt.gz:3", "new_c.txt.gz:12"]
     assert report.samples["not_a_number"] == [
         "new_c.txt.gz:4",
-        "new_c.txt.gz:10",
         "new_c.txt.gz:11",
+        "new_c.txt.gz:19",
     ]
+    assert report.samples["time_not_integer"] == ["new_c.txt.gz:10"]
+    assert report.samples["comma_separated"] == ["new_c.txt.gz:18"]
     assert report.samples["occupancy"] == ["new_c.txt.gz:5", "new_d.txt:2"]
     assert report.samples["time_in_milliseconds"] == ["new_c.txt.gz:13", "new_c.txt.gz:14"]
     assert report.samples["time_out_of_range"] == ["new_c.txt.gz:15", "new_c.txt.gz:16"]
@@ -189,19 +195,19 @@ def test_each_kind_of_bad_line_is_counted_with_samples(tmp_path: Path, caplog):
     assert report.samples["duplicate_time"] == ["new_c.txt.gz:7"]
     assert report.samples["header"] == ["new_c.txt.gz:1"]
     assert report.samples["blank"] == ["new_c.txt.gz:9"]
-    assert report.lines == 19 and report.records == 3
+    assert report.lines == 21 and report.records == 3
     assert report.ignored_files == 1 and report.ignored_samples == ["cabs.xml"]
     c = traces.records[traces.records["taxi"] == "c"]
     assert c["lat"].tolist() == [37.78, 37.78]  # the first of the duplicates is kept
     text = "\n".join(report.summary_lines())
-    assert "16 of 19 lines rejected" in text and "field_count: 2" in text
+    assert "18 of 21 lines rejected" in text and "field_count: 2" in text
     assert "time_in_milliseconds: 2, times in milliseconds" in text
     assert "swapped_lat_lon: 1, longitude first" in text and "ignored files: 1" in text
     assert set(report.bad) == set(BAD_KINDS)
     # every command that reads traces warns with the same line
     warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
-    assert len(warned) == 1 and "16 of 19 lines not used: blank 1" in warned[0]
-    assert "1 other files (e.g. cabs.xml)" in warned[0]
+    assert len(warned) == 1 and "18 of 21 lines not used: blank 1" in warned[0]
+    assert "1 other file (e.g. cabs.xml)" in warned[0]
 
 
 def test_a_file_of_one_unit_mistake_is_named_as_such(tmp_path: Path):

@@ -174,15 +174,13 @@ def test_validate_command(tmp_path: Path) -> None:
     assert "Traceback" not in done.stderr
 
 
-def test_a_run_whose_sumo_fails_is_reported_not_raised(tmp_path: Path) -> None:
+def test_an_option_sumo_refuses_is_an_input_error_before_any_run(tmp_path: Path) -> None:
     done = run_minimal(tmp_path, "simulation.sumo_options=['--no-such-option']")
-    assert done.returncode == 1
-    folder = _folder_from(done.stdout)
-    summary = json.loads((folder / "nearest" / "summary.json").read_text())
-    assert summary["status"] == "failed"
-    assert "SUMO did not start" in summary["reason"]
-    assert (folder / "nearest" / "manifest.json").is_file()
-    assert "failed" in done.stdout
+    assert done.returncode == 2
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("error: ") and "simulation.sumo_options" in line
+    assert "'no-such-option'" in line
+    assert not list(tmp_path.glob("**/summary.json"))  # no run started
 
 
 def test_generated_network_runs(tmp_path: Path) -> None:

@@ -49,6 +49,7 @@ How the LP is laid out for speed (measured in benchmarks/rhc_solve.py):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,6 +57,7 @@ import numpy as np
 
 from rhcsumo.config.limits import MAX_LP_VARIABLES
 from rhcsumo.errors import InstanceError
+from rhcsumo.files import npz_shapes
 
 # Rows of C must sum to 1 within this tolerance.
 STOCHASTIC_TOL = 1e-6
@@ -249,6 +251,18 @@ def make_instance(
 def load_instance(path: str | Path) -> Instance:
     """Read an instance from a ``.npz`` file with the arrays named as in :func:`make_instance`."""
     path = Path(path)
+    if path.is_file():
+        try:
+            shapes = npz_shapes(path)
+        except ValueError as exc:
+            raise InstanceError(f"{path}: {exc}") from None
+        sizes = {name: shape for name, (shape, _) in shapes.items()}
+        W, r = sizes.get("W", ()), sizes.get("r", ())
+        if len(W) == 3 and len(r) == 2 and math.prod(W[:2]) * max(r[0], 1) > MAX_LP_VARIABLES:
+            raise InstanceError(
+                f"{path}: N x n x T = {W[0]:,} x {W[1]:,} x {r[0]:,} order variables, more "
+                f"than the limit of {MAX_LP_VARIABLES:,}"
+            )
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
