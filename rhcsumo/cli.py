@@ -173,6 +173,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from rhcsumo.experiment.preflight import check_scenario
     from rhcsumo.files import cache_folder, output_folder
 
+    if _is_replay_file(Path(args.scenario)):
+        return _validate_replay(args)
+    if _is_sweep_file(Path(args.scenario)):
+        return _validate_sweep(args)
     scenario = load_scenario(args.scenario, args.overrides)
     output_folder(scenario.output.folder, "output.folder", create=False)
     cache_folder(scenario.history.cache_dir, create=False)
@@ -208,6 +212,70 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             f"replications: {reps.count} per dispatcher (dates {dates}; {reps.seeds} seed(s) "
             f"each from {sim.seed}); paired differences against {scenario.baseline}"
         )
+    return 0
+
+
+def _is_replay_file(path: Path) -> bool:
+    """A trace replay scenario, or a sweep over one (its base has a replay section)."""
+    from rhcsumo.config.loading import read_yaml
+
+    data = read_yaml(path)
+    if "base" in data and isinstance(data["base"], str):
+        try:
+            data = read_yaml((path.resolve().parent / data["base"]).resolve())
+        except RhcsumoError:
+            return False
+    return "replay" in data and "simulation" not in data
+
+
+def _is_sweep_file(path: Path) -> bool:
+    from rhcsumo.config.loading import read_yaml
+
+    data = read_yaml(path)
+    return "base" in data and "axes" in data
+
+
+def _validate_sweep(args: argparse.Namespace) -> int:
+    """``validate`` of a sweep file: every run validated and its inputs checked, as ``sweep``
+    does before its first run."""
+    from rhcsumo.experiment.preflight import check_runs
+    from rhcsumo.experiment.sweep_spec import load_sweep
+
+    if args.overrides:
+        raise RhcsumoError("validate: --set is for scenario files; put a sweep's values in set:")
+    runs = load_sweep(args.scenario)
+    prepared = check_runs(
+        (f"{args.scenario} (run {run.run_id}: {_params(run.params)})", run.scenario) for run in runs
+    )
+    tasks = sum(len(run.scenario.dispatchers) for run in runs)
+    print(
+        f"{args.scenario}: valid sweep of {len(runs)} runs ({tasks} dispatcher runs); "
+        f"{prepared} distinct input(s) prepared and checked"
+    )
+    return 0
+
+
+def _validate_replay(args: argparse.Namespace) -> int:
+    """``validate`` of a replay scenario or a sweep over one: every variant as ``replay``
+    validates it, and what it will build (``replay`` checks the days against the traces,
+    which it reads)."""
+    from rhcsumo.config.limits import replay_estimates, summary
+    from rhcsumo.files import cache_folder, output_folder
+    from rhcsumo.replay.batch import load_replay
+
+    variants = load_replay(args.scenario, args.overrides)
+    first = variants[0][1]
+    output_folder(first.output.folder, "output.folder", create=False)
+    cache_folder(first.history.cache_dir, create=False)
+    methods = ", ".join(d.name or d.kind for d in first.dispatchers)
+    dates = first.replay.dates
+    every = {"weekdays": "every weekday", "weekend": "every weekend day"}
+    days = ", ".join(dates) if isinstance(dates, list) else f"{every[dates]} of the traces"
+    print(
+        f"{args.scenario}: valid replay scenario {first.name!r}: {len(variants)} variant(s), "
+        f"{first.regions.n} regions, methods: {methods}; days: {days}"
+    )
+    print(f"estimated: {summary(replay_estimates(first))}")
     return 0
 
 

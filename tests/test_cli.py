@@ -410,7 +410,8 @@ CASES = [
         ("learn-demand", "@TMP@/h.yaml", "--no-progress"),
         "error",
         (
-            "new_a.txt: no valid record (all 3 lines were rejected: blank 1, field_count 1, not_a_number 1)",
+            "new_a.txt: no valid record (all 3 lines were rejected: blank 1, field_count 1, "
+            "not_a_number 1)",
             "fix or remove the file",
         ),
         {"h.yaml": HISTORY, "traces/new_a.txt": "37.7 -122.4 0\nhello world 1 2\n\n"},

@@ -14,6 +14,7 @@ below what exhausts this machine's memory or a day of wall time.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -29,11 +30,15 @@ MAX_STEPS = 3_000_000  # SUMO steps of one run (a month at 1 s)
 # A run's harness costs about 17 microseconds per taxi and simulated second (issue 19's
 # measurement): 5e9 taxi-seconds is about a day of wall time.
 MAX_TAXI_SECONDS = 5e9
-MAX_REQUESTS = 5_000_000  # expected requests of one run
-MAX_BACKGROUND_VEHICLES = 10_000_000  # background cars of one run
+# expected requests of one run: a day of a large city (drawing them takes about two minutes)
+MAX_REQUESTS = 1_000_000
+MAX_BACKGROUND_VEHICLES = 1_000_000  # background cars of one run (randomTrips makes them)
 # The paper's LP has N x n x T order variables (N vacant taxis, at most fleet.size); 128,000
 # took 0.5 GB and 33 s a solve on this machine.
 MAX_LP_VARIABLES = 2_000_000
+# ... and over a run: variables times steps (a day of 1,000 taxis, 16 regions, T = 4 at t2 = 10
+# minutes is 9.2e6; at the limit a run spends days in the solver)
+MAX_LP_VARIABLE_STEPS = 1_000_000_000
 MAX_RUNS = 10_000  # dispatcher runs of one command (a sweep, replications, replay days)
 # A learned model holds C per t2 slot and day type (S2 x n x n each) and learning holds the
 # trip counts of every day: 5e7 values a day is 400 MB.
@@ -200,6 +205,18 @@ def road_estimates(scenario: Scenario) -> list[Estimate]:
                     MAX_LP_VARIABLES,
                     f"{fleet:,} taxis x {n:,} regions x {T} steps",
                     "use fewer taxis, regions or horizon steps",
+                )
+            )
+            steps = max(1, math.ceil(duration / scenario.dispatch.period_s))
+            out.append(
+                Estimate(
+                    "LP variable-steps at most",
+                    f"dispatchers.{d.name or d.kind}: the LP's size, simulation.end_s, "
+                    "dispatch.period_s",
+                    float(fleet) * n * T * steps,
+                    MAX_LP_VARIABLE_STEPS,
+                    f"{_number(float(fleet) * n * T)} variables x {steps:,} steps",
+                    "use a smaller LP, a shorter window or a longer t2",
                 )
             )
     reps = scenario.replications.count if scenario.replications is not None else 1

@@ -35,13 +35,23 @@ def _loc_str(loc: tuple[Any, ...]) -> str:
     for item in loc:
         if isinstance(item, int):
             parts.append(f"[{item}]")
-        elif item in _TAGGED or str(item).startswith("function-"):
-            continue  # discriminated-union tags and validator names, not user keys
+        elif item in _TAGGED or _TYPE_TAG.match(str(item)):
+            continue  # union tags, member types and validator names, not user keys
         else:
             key = str(item)
             key = key if key.isprintable() else repr(key)  # a key with a newline stays one line
-            parts.append(("." if parts else "") + key)
+            parts.append(("." if parts else "") + clip(key, 60, quote=False))
     return "".join(parts) or "(top level)"
+
+
+# How pydantic names the member of a union a value failed (``float``, ``list[...]``,
+# ``function-after[...]``): not a key the user wrote.
+_TYPE_TAG = re.compile(
+    r"^(float|int|str|bool|none|list\[.*\]|dict\[.*\]|literal\[.*\]|function-.*|"
+    r"constrained-.*|lax-or-strict.*|json-or-python.*|is-instance\[.*\]|tagged-union.*)$"
+)
+# At most this many problems on the line; the rest are counted.
+MAX_PROBLEMS = 5
 
 
 def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
@@ -121,6 +131,8 @@ def _describe(error: dict[str, Any], model: type[BaseModel] | None = None) -> st
     shown = "" if kind.startswith("value_error") or isinstance(got, dict) else f" (got {clip(got)})"
     if kind == "bool_type" and isinstance(got, str):
         shown += "; write true or false"
+    elif kind in ("float_type", "int_type") and isinstance(got, str) and _looks_numeric(got):
+        shown += "; a number in quotes is text: remove the quotes"
     elif kind in ("float_type", "int_type") and isinstance(got, str) and ":" in got:
         shown += "; give seconds as a number (17:00 is 61200)"
     elif kind == "int_type" and isinstance(got, float) and got.is_integer() and abs(got) < 1e18:
@@ -139,7 +151,10 @@ def format_validation_error(
         text = _describe(dict(error), model or Scenario)
         if text not in seen:
             seen.append(text)
-    text = f"{source}: " + "; ".join(seen)
+    more = len(seen) - MAX_PROBLEMS
+    text = f"{source}: " + "; ".join(seen[:MAX_PROBLEMS])
+    if more > 0:
+        text += f"; and {more} more problem{'s' if more > 1 else ''}"
     return " ".join(text.splitlines())  # values quoted in a message may hold line breaks
 
 
@@ -265,7 +280,7 @@ _FLOAT = re.compile(
 # How many values a file may expand to through its aliases (*name): far more than any
 # scenario, far less than an "entity expansion" file of nested aliases needs.
 MAX_YAML_VALUES = 100_000
-MAX_YAML_CHARACTERS = 1_000_000  # a scenario file is a few kB; a zone list a few hundred
+MAX_YAML_CHARACTERS = 250_000  # a scenario file is a few kB; 2,500 rates are 15 kB
 _REPLACED = ("bool", "int", "float")  # the resolvers replaced by the three above
 
 
@@ -465,7 +480,36 @@ def read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
+def _looks_numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def check_file_kind(data: dict[str, Any], source: str, wanted: str) -> None:
+    """ConfigError when a file of another kind is given to a command: a sweep file (``base``
+    and ``axes``), a trace replay scenario (``replay``) or a road scenario."""
+    if "base" in data and "axes" in data and wanted != "sweep":
+        raise ConfigError(
+            f"{source}: this is a sweep file (base, axes); run it with python -m rhcsumo sweep "
+            "(or replay, for a sweep over a replay scenario)"
+        )
+    if wanted == "road" and "replay" in data and "simulation" not in data:
+        raise ConfigError(
+            f"{source}: this is a trace replay scenario (it has a replay section); run it with "
+            "python -m rhcsumo replay"
+        )
+    if wanted == "replay" and "simulation" in data and "replay" not in data:
+        raise ConfigError(
+            f"{source}: this is a road scenario for SUMO (it has a simulation section); run it "
+            "with python -m rhcsumo run, or give replay a replay scenario (scenarios/paper.yaml)"
+        )
+
+
 def validate_scenario(data: dict[str, Any], source: str, base_dir: Path) -> Scenario:
+    check_file_kind(data, source, "road")
     try:
         return Scenario.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as exc:

@@ -67,8 +67,8 @@ class GridGeneratorConfig(_Strict):
     """A rectangular grid made with SUMO's netgenerate."""
 
     kind: Literal["grid"] = "grid"
-    junctions_x: int = Field(5, ge=2, le=200)
-    junctions_y: int = Field(5, ge=2, le=200)
+    junctions_x: int = Field(5, ge=2, le=100)  # 100 x 100: 40,000 edges, 45 s to read
+    junctions_y: int = Field(5, ge=2, le=100)
     block_length_m: float = Field(200.0, ge=20, le=5000)
     lanes: int = Field(2, ge=1, le=6)
     speed_mps: float = Field(13.89, gt=0, le=70)
@@ -408,9 +408,9 @@ class HistoryConfig(_Strict):
     taxis: list[str] | None = Field(None, min_length=1, max_length=100_000)
     cache_dir: ScenarioPath | None = Field(default_factory=lambda: PROJECT_ROOT / ".cache")
     area: list[float] = Field(default_factory=lambda: list(_bay_area()), min_length=4, max_length=4)
-    gap_s: float = Field(600.0, gt=0, le=DAY_S)
-    slot_s: int = Field(3600, gt=0, le=86_400)
-    mobility_slot_s: int | None = Field(None, gt=0, le=86_400)
+    gap_s: float = Field(600.0, ge=30, le=DAY_S)  # the traces record about once a minute
+    slot_s: int = Field(3600, ge=60, le=86_400)
+    mobility_slot_s: int | None = Field(None, ge=60, le=86_400)
     bootstrap: int = Field(1000, ge=1, le=100_000)
     seed: int = Field(0, ge=0, lt=2**31)
     min_day_share: float = Field(0.75, ge=0, le=1)

@@ -25,10 +25,11 @@ from __future__ import annotations
 
 import datetime
 import json
-import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from zipfile import BadZipFile
 
 import numpy as np
 import pandas as pd
@@ -124,7 +125,15 @@ class DemandModel:
                 meta = json.loads(str(data["meta"]))
         except FileNotFoundError:
             raise ModelError(f"{path}: demand model file not found") from None
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        except (
+            OSError,
+            ValueError,
+            KeyError,
+            EOFError,
+            TypeError,
+            BadZipFile,
+            zlib.error,
+        ) as exc:
             raise ModelError(
                 f"{path}: not a demand model file ({exc}); learn one with python -m rhcsumo "
                 "learn-demand"
@@ -136,6 +145,16 @@ class DemandModel:
                 f"{path}: demand model version {meta.get('version')} is not {MODEL_VERSION}; "
                 "learn it again with python -m rhcsumo learn-demand"
             )
+        unknown = sorted(set(arrays_in(path)) - {*_ARRAYS, "meta"})
+        if unknown:
+            raise ModelError(f"{path}: unknown array(s) {', '.join(unknown)}; not a demand model")
+        for key in ("slot_s", "mobility_slot_s", "bootstrap", "seed"):
+            value = meta.get(key)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ModelError(f"{path}: its meta {key} is {clip(value)}, not a whole number")
+        for key in ("info", "learning"):
+            if not isinstance(meta.get(key, {}), dict):
+                raise ModelError(f"{path}: its meta {key} is not a mapping")
         try:
             model = cls(
                 slot_s=int(meta["slot_s"]),
@@ -157,6 +176,11 @@ class DemandModel:
 # Tolerances of the checks below: the learned arrays are sums and quotients of float64 counts.
 _SUM_TOLERANCE = 1e-6
 _MAX_PER_SLOT = 1e7  # requests or drop-offs per region and slot: far above any city
+
+
+def arrays_in(path: Path) -> list[str]:
+    """The names of the arrays of a .npz file (from its headers)."""
+    return list(npz_shapes(path))
 
 
 def check_model(model: DemandModel, path: Path) -> None:

@@ -84,7 +84,7 @@ def axis_values(key: str, spec: Any, source: str) -> list[Any]:
     unknown = sorted(set(spec) - {"start", "stop", "step", "num"})
     if unknown or "start" not in spec or "stop" not in spec or {"step", "num"} <= set(spec):
         raise ConfigError(
-            f"{where}: a range is {{start, stop, step}} or {{start, stop, num}} (got {spec})"
+            f"{where}: a range is {{start, stop, step}} or {{start, stop, num}} (got {clip(spec)})"
         )
     start, stop = spec["start"], spec["stop"]
     for name in ("start", "stop", "step", "num"):
@@ -118,6 +118,20 @@ def axis_values(key: str, spec: Any, source: str) -> list[Any]:
     if integral and "num" not in spec:
         return [int(v) for v in values]
     return [float(v) for v in values]
+
+
+def _check_overlaps(paths: list[list[str | int]], source: str) -> None:
+    """ConfigError when one axis is inside another (``fleet`` and ``fleet.size``): which value
+    wins would depend on their order."""
+    for i, a in enumerate(paths):
+        for b in paths[i + 1 :]:
+            short, long_ = sorted((a, b), key=len)
+            if long_[: len(short)] == short:
+                names = " and ".join(".".join(map(str, p)) for p in (short, long_))
+                raise ConfigError(
+                    f"{source}: axes {clip(names, 200, quote=False)} overlap (one is inside the "
+                    "other); give one of them"
+                )
 
 
 def _check_runs(count: int, where: str) -> None:
@@ -176,6 +190,9 @@ def expand(
     paths = {key: parse_key_path(key, f"{source}: axes.{clip(key)}") for key in values}
     if mode == "product":
         _check_runs(math.prod(len(v) for v in values.values()), f"{source}: the axes together")
+    else:
+        _check_runs(max(len(v) for v in values.values()), f"{source}: the axes")
+    _check_overlaps(list(paths.values()), source)
     runs: list[Run] = []
     seen: dict[str, dict[str, Any]] = {}
     for params in combinations(values, mode, source):
@@ -187,8 +204,8 @@ def expand(
         rid = run_id(scenario)
         if rid in seen:
             raise ConfigError(
-                f"{source}: runs {seen[rid]} and {params} are the same scenario; an axis has "
-                "no effect or repeats a value"
+                f"{source}: runs {clip(seen[rid])} and {clip(params)} are the same scenario; an "
+                "axis has no effect or repeats a value"
             )
         seen[rid] = params
         runs.append(Run(params, scenario, rid))
@@ -215,11 +232,16 @@ def read_sweep(path: str | Path) -> tuple[dict[str, Any], Any, str, Path]:
         )
     if "base" not in data or "axes" not in data:
         raise ConfigError(f"{path}: a sweep needs 'base' (a scenario file) and 'axes'")
-    base_path = (path.resolve().parent / str(data["base"])).resolve()
+    if not isinstance(data["base"], str) or not data["base"].strip():
+        raise ConfigError(
+            f"{path}: base must be the path of a scenario file (got {clip(data['base'])})"
+        )
+    base_path = (path.resolve().parent / data["base"]).resolve()
     base = read_yaml(base_path)
     fixed = data.get("set") or {}
     if not isinstance(fixed, dict):
         raise ConfigError(f"{path}: set must be a mapping of key paths to values")
+    _check_overlaps([parse_key_path(k, f"{path}: set.{clip(k)}") for k in fixed], f"{path}: set")
     for key, value in fixed.items():
         key_path = parse_key_path(key, f"{path}: set.{clip(key)}")
         base = set_value(base, key_path, value, f"{path}: set.{key}")

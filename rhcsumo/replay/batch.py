@@ -34,6 +34,7 @@ from tqdm import tqdm
 from rhcsumo.config.dispatchers import dispatcher_label
 from rhcsumo.config.loading import (
     apply_override,
+    check_file_kind,
     format_validation_error,
     read_yaml,
 )
@@ -46,10 +47,11 @@ log = logging.getLogger("rhcsumo")
 
 # ----------------------------------------------------------------------------- loading
 def validate_replay(data: dict[str, Any], source: str, base_dir: Path) -> ReplayScenario:
+    check_file_kind(data, source, "replay")
     try:
         return ReplayScenario.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(source, exc)) from None
+        raise ConfigError(format_validation_error(source, exc, ReplayScenario)) from None
 
 
 def load_replay(path: str | Path, overrides=()) -> list[tuple[dict[str, Any], ReplayScenario]]:

@@ -50,6 +50,8 @@ How the LP is laid out for speed (measured in benchmarks/rhc_solve.py):
 from __future__ import annotations
 
 import math
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -199,6 +201,8 @@ def make_instance(
         _expect_shape("alpha", a, (steps,), "one bound per step, or (T, N) per taxi")
         a = np.repeat(a[:, None], big_n, axis=1)
     else:
+        if a.ndim != 2:
+            raise InstanceError(f"alpha must have shape (T,) or (T, N) (got shape {a.shape})")
         a = _array("alpha", a, 2)
         _expect_shape("alpha", a, (steps, big_n), "per taxi, or (T,) one bound per step")
     if np.any(a < 0):
@@ -268,10 +272,11 @@ def load_instance(path: str | Path) -> Instance:
             arrays = {key: data[key] for key in data.files}
     except FileNotFoundError:
         raise InstanceError(f"{path}: no such instance file") from None
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, TypeError, zipfile.BadZipFile, zlib.error) as exc:
         raise InstanceError(f"{path}: not a readable .npz instance ({exc})") from None
     required = list(INSTANCE_ARRAYS)
-    if "r" in arrays and np.ndim(arrays["r"]) == 2 and len(arrays["r"]) == 1:  # T = 1: no C
+    if "r" in arrays and (np.ndim(arrays["r"]) != 2 or len(arrays["r"]) == 1):
+        # T = 1 needs no C (and an r of another shape is named by its own check)
         required.remove("C")
     missing = [name for name in required if name not in arrays]
     if missing:

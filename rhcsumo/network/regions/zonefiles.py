@@ -153,6 +153,12 @@ def _name(value: Any, field: str, index: int, where: str) -> str | None:
     raise RegionsError(f"{where}: {field} is {value!r}; expected a string or a number")
 
 
+# At most as many regions as an H3 partition may have; a file of that many detailed polygons is
+# a few tens of MB (New York's 263 taxi zones are 1 MB as GeoJSON).
+MAX_ZONES = 2000
+MAX_ZONE_FILE_BYTES = 100_000_000
+
+
 def read_zones(
     path: str | Path, id_field: str | None = None
 ) -> tuple[list[list[Rings]], list[str]]:
@@ -167,7 +173,17 @@ def read_zones(
         raise RegionsError(f"regions file {path} does not exist; expected {FORMATS}")
     if path.is_dir():
         raise RegionsError(f"regions file {path} is a folder; expected {FORMATS}")
+    size = path.stat().st_size
+    if size > MAX_ZONE_FILE_BYTES:
+        raise RegionsError(
+            f"{path}: {size / 1e6:.0f} MB, more than the {MAX_ZONE_FILE_BYTES / 1e6:.0f} MB of a "
+            f"zone file of at most {MAX_ZONES:,} regions; simplify or merge its polygons"
+        )
     frame = _read_frame(path)
+    if len(frame) > MAX_ZONES:
+        raise RegionsError(
+            f"{path}: {len(frame):,} features, more than the limit of {MAX_ZONES:,} regions"
+        )
     fields = [str(c) for c in frame.columns if c != frame.geometry.name]
     if id_field is not None and id_field not in fields:
         available = ", ".join(fields) if fields else "none"

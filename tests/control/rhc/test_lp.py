@@ -380,7 +380,7 @@ def test_instance_file_round_trip(tmp_path):
     with pytest.raises(InstanceError, match="unknown array"):
         load_instance(tmp_path / "extra.npz")
     (tmp_path / "junk.npz").write_text("not a zip")
-    with pytest.raises(InstanceError, match=r"not a readable \.npz"):
+    with pytest.raises(InstanceError, match=r"not a (readable )?\.npz"):
         load_instance(tmp_path / "junk.npz")
     with pytest.raises(InstanceError, match="no such instance file"):
         load_instance(tmp_path / "missing.npz")
