@@ -480,7 +480,84 @@ CASES = [
         ("fleet.colour: unknown key", "allowed keys: size, placement"),
         {"s.yaml": GRID, "w.yaml": SWEEP + "  fleet.colour: [red, blue]\n"},
     ),
+    # --- the classes of issue 18, one case each through the command line
+    Case(
+        "size-taxi-seconds",
+        validate("fleet.size=100000", "simulation.end_s=86400"),
+        "error",
+        ("fleet.size, simulation.end_s: 100,000 taxis x 86,400 s", "limit of 5e+09"),
+        {"s.yaml": GRID},
+    ),
+    Case(
+        "sweep-range-too-many-runs",
+        ("sweep", "@TMP@/w.yaml"),
+        "error",
+        ("axes.simulation.seed: 1e+12 runs, more than the limit of 10,000",),
+        {"s.yaml": GRID, "w.yaml": SWEEP + "  simulation.seed: {start: 0, stop: 1e12}\n"},
+    ),
+    Case(
+        "yaml-repeated-key",
+        validate(),
+        "error",
+        ("key 'fleet' is given twice, at line",),
+        {"s.yaml": GRID + "fleet: {size: 3}\n"},
+    ),
+    Case(
+        "yaml-exponent-for-an-integer",
+        validate("fleet.size=1e3"),
+        "error",
+        ("fleet.size: Input should be a valid integer (got 1000.0)", "written without a dot"),
+        {"s.yaml": GRID},
+    ),
+    Case(
+        "output-folder-is-a-file",
+        run("output.folder=@TMP@/f"),
+        "error",
+        ("output.folder", "/f: is a file; give a folder"),
+        {"s.yaml": GRID, "f": "in the way"},
+    ),
+    Case(
+        "sumo-option-unknown",
+        run("simulation.sumo_options=['--no-such-option']"),
+        "error",
+        ("simulation.sumo_options", "SUMO refuses them", "'no-such-option'"),
+        {"s.yaml": GRID},
+    ),
+    Case(
+        "sumo-option-set-by-rhcsumo",
+        validate("simulation.sumo_options=['--end', '5']"),
+        "error",
+        ("simulation.sumo_options: --end is set by rhcsumo from simulation.end_s",),
+        {"s.yaml": GRID},
+    ),
+    Case(
+        "model-with-nan",
+        validate("history.model=m.npz"),
+        "error",
+        ("m.npz: r_mean[weekday] is not finite at index",),
+        {"s.yaml": SF},
+        setup=lambda tmp: _corrupt_model(tmp / "m.npz"),
+    ),
+    Case(
+        "trace-times-in-milliseconds",
+        ("learn-demand", "@TMP@/h.yaml", "--no-progress"),
+        "error",
+        ("no valid record", "time_in_milliseconds 2: times in milliseconds"),
+        {
+            "h.yaml": HISTORY,
+            "traces/new_a.txt": "37.78 -122.41 0 1211270400000\n37.78 -122.41 1 1211270460000\n",
+        },
+    ),
 ]
+
+
+def _corrupt_model(path: Path) -> None:
+    import numpy as np
+
+    arrays = dict(np.load(SF_MODEL))
+    arrays["r_mean"] = arrays["r_mean"].copy()
+    arrays["r_mean"][0, 17, 3] = np.nan
+    np.savez(path, **arrays)
 
 
 def _write(folder: Path, case: Case) -> None:
