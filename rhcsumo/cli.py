@@ -177,6 +177,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         return _validate_replay(args)
     if _is_sweep_file(Path(args.scenario)):
         return _validate_sweep(args)
+    if _is_history_file(Path(args.scenario)):
+        return _validate_history(args)
     scenario = load_scenario(args.scenario, args.overrides)
     output_folder(scenario.output.folder, "output.folder", create=False)
     cache_folder(scenario.history.cache_dir, create=False)
@@ -226,6 +228,34 @@ def _is_replay_file(path: Path) -> bool:
         except RhcsumoError:
             return False
     return "replay" in data and "simulation" not in data
+
+
+def _is_history_file(path: Path) -> bool:
+    """A scenario for learn-demand only: none of the sections a run needs."""
+    from rhcsumo.config.loading import RUN_SECTIONS, read_yaml
+
+    data = read_yaml(path)
+    has_run = any(key in data for key in RUN_SECTIONS)
+    return "history" in data and not has_run and "replay" not in data
+
+
+def _validate_history(args: argparse.Namespace) -> int:
+    from rhcsumo.config.limits import check_sizes, model_estimates, summary
+    from rhcsumo.config.loading import load_history_scenario
+    from rhcsumo.files import cache_folder, output_folder
+
+    scenario = load_history_scenario(args.scenario, args.overrides)
+    estimates = model_estimates(scenario, scenario.regions.n)
+    check_sizes(estimates)
+    output_folder(scenario.history_folder, "output.folder", create=False)
+    cache_folder(scenario.history.cache_dir, create=False)
+    print(
+        f"{args.scenario}: valid learn-demand scenario {scenario.name!r}: {scenario.regions.n} "
+        f"regions, t1 {scenario.history.slot_s} s, traces {scenario.history.traces}; the model "
+        f"goes to {scenario.model_path}"
+    )
+    print(f"estimated: {summary(estimates)}")
+    return 0
 
 
 def _is_sweep_file(path: Path) -> bool:

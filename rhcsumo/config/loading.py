@@ -527,7 +527,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
 
 
 # Sections only a SUMO run needs; a file with none of them is read as a HistoryScenario.
-_RUN_SECTIONS = ("simulation", "network", "fleet", "demand", "dispatchers")
+RUN_SECTIONS = ("simulation", "network", "fleet", "demand", "dispatchers")
 
 
 def load_history_scenario(
@@ -540,7 +540,7 @@ def load_history_scenario(
     for text in overrides:
         data = apply_override(data, text)
     source = str(path) + (" (with --set overrides)" if overrides else "")
-    model = Scenario if any(key in data for key in _RUN_SECTIONS) else HistoryScenario
+    model = Scenario if any(key in data for key in RUN_SECTIONS) else HistoryScenario
     try:
         return model.model_validate(data, context={"base_dir": path.resolve().parent})
     except ValidationError as exc:
