@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "rhcsumo"
 # inside functions are for optional heavy dependencies and are not ranked).
 RANK = {
     "errors": 0,
-    "files": 0,
+    "files": 1,  # writing results; its errors name the key (rhcsumo.errors)
     "config": 1,
     "sim": 2,  # SUMO's files, states and installation, which the network tools use too
     "network": 3,
@@ -24,6 +24,7 @@ RANK = {
     "experiment": 8,
     "replay": 8,  # the trace replay: a second plant beside experiment (SUMO runs)
     "cli": 9,
+    "validate": 9,  # the validate command (cli imports it in its handler)
     "__main__": 10,
 }
 MAX_LINES = 450  # "about 400"

@@ -41,19 +41,16 @@ modification time, the loader version and the valid area, so a changed file inva
 
 from __future__ import annotations
 
-import errno
 import gzip
 import hashlib
-import json
 import logging
 import os
 import re
 import zlib
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -62,7 +59,34 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from rhcsumo.errors import TraceError, TracesMissingError
+from rhcsumo.demand.trace_files import (
+    TraceFile,
+    find_trace_files,
+    fingerprint,
+    ignored_files,
+)
+from rhcsumo.demand.trace_report import (
+    BAD_HINTS,
+    BAD_KINDS,
+    SAMPLES_PER_KIND,
+    TIME_RANGE_S,
+    TraceReport,
+)
+from rhcsumo.errors import TraceError
+
+# names other modules import from here
+__all__ = [
+    "BAD_KINDS",
+    "BAY_AREA",
+    "SAMPLES_PER_KIND",
+    "TraceFile",
+    "TraceReport",
+    "Traces",
+    "cache_path",
+    "find_trace_files",
+    "fingerprint",
+    "load_traces",
+]
 
 log = logging.getLogger(__name__)
 
@@ -72,221 +96,11 @@ LOADER_VERSION = 4  # 4: ASCII decimal fields only; comma-separated and non-inte
 # (lon_min, lat_min, lon_max, lat_max): the San Francisco Bay Area, generously.
 BAY_AREA = (-123.5, 36.5, -121.0, 39.0)
 
-BAD_KINDS = (
-    "blank",
-    "header",
-    "comma_separated",
-    "field_count",
-    "not_a_number",
-    "time_not_integer",
-    "occupancy",
-    "time_in_milliseconds",
-    "time_out_of_range",
-    "swapped_lat_lon",
-    "outside_area",
-    "duplicate_time",
-)
-# What each kind of rejected line most likely means, for the report.
-BAD_HINTS = {
-    "header": "a column header",
-    "comma_separated": "fields separated by commas, not the spaces the format has",
-    "time_not_integer": "times with a fraction or an exponent, not whole seconds",
-    "time_in_milliseconds": "times in milliseconds, not the seconds the format has",
-    "time_out_of_range": "times before 1990 or after 2100",
-    "swapped_lat_lon": "longitude first: the format is latitude longitude occupancy time",
-}
-# Unix seconds a GPS trace may have: 1990-01-01 to 2100-01-01.
-TIME_RANGE_S = (631_152_000, 4_102_444_800)
-SAMPLES_PER_KIND = 5
 
 RECORD_COLUMNS = ["taxi", "time", "lat", "lon", "occupied"]
 
 _INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
-_FILE_NAME = re.compile(r"^new_(?P<cab>.+)\.txt(?P<gz>\.gz)?$")
 _READ_THREADS = 2
-
-
-@dataclass
-class TraceReport:
-    """What a load read and what it rejected (counts per kind, a few ``file:line`` samples)."""
-
-    folder: str
-    files: int = 0
-    lines: int = 0
-    records: int = 0
-    bad: dict[str, int] = field(default_factory=lambda: dict.fromkeys(BAD_KINDS, 0))
-    samples: dict[str, list[str]] = field(default_factory=lambda: {k: [] for k in BAD_KINDS})
-    from_cache: bool = False
-    ignored_files: int = 0  # files of the folder that are not trace files
-    ignored_samples: list[str] = field(default_factory=list)
-
-    @property
-    def rejected(self) -> int:
-        return sum(self.bad.values())
-
-    def add(self, kind: str, file: str, line_numbers: Iterable[int], count: int) -> None:
-        self.bad[kind] += count
-        room = SAMPLES_PER_KIND - len(self.samples[kind])
-        if room > 0:
-            self.samples[kind].extend(f"{file}:{n}" for n in list(line_numbers)[:room])
-
-    def merge(self, other: TraceReport) -> None:
-        self.files += other.files
-        self.lines += other.lines
-        self.records += other.records
-        for kind in BAD_KINDS:
-            self.bad[kind] += other.bad[kind]
-            room = SAMPLES_PER_KIND - len(self.samples[kind])
-            self.samples[kind].extend(other.samples[kind][: max(room, 0)])
-
-    def summary_lines(self) -> list[str]:
-        """Human-readable lines: totals, then one line per kind of rejected line."""
-        source = " (from cache)" if self.from_cache else ""
-        out = [
-            f"{self.records:,} records from {self.files} files in {self.folder}{source}; "
-            f"{self.rejected:,} of {self.lines:,} lines rejected"
-        ]
-        for kind in BAD_KINDS:
-            if self.bad[kind]:
-                hint = f", {BAD_HINTS[kind]}" if kind in BAD_HINTS else ""
-                out.append(
-                    f"  {kind}: {self.bad[kind]:,}{hint} (e.g. {', '.join(self.samples[kind])})"
-                )
-        if self.ignored_files:
-            out.append(
-                f"  ignored files: {self.ignored_files:,}, not named new_<cabid>.txt[.gz] (e.g. "
-                f"{', '.join(self.ignored_samples)})"
-            )
-        return out
-
-    def unused_line(self) -> str | None:
-        """One line naming what was not used (rejected lines by kind, ignored files), or None."""
-        parts = [
-            f"{kind} {self.bad[kind]:,} (e.g. {self.samples[kind][0]}"
-            + (f"; {BAD_HINTS[kind]}" if kind in BAD_HINTS else "")
-            + ")"
-            for kind in BAD_KINDS
-            if self.bad[kind]
-        ]
-        if self.ignored_files:
-            files = "file" if self.ignored_files == 1 else "files"
-            parts.append(f"{self.ignored_files:,} other {files} (e.g. {self.ignored_samples[0]})")
-        if not parts:
-            return None
-        return (
-            f"traces {self.folder}: {self.rejected:,} of {self.lines:,} lines not used: "
-            + ", ".join(parts)
-        )
-
-    def to_json(self) -> str:
-        data = {
-            k: getattr(self, k)
-            for k in ("folder", "files", "lines", "records", "ignored_files", "ignored_samples")
-        }
-        return json.dumps({**data, "bad": self.bad, "samples": self.samples})
-
-    @classmethod
-    def from_json(cls, text: str) -> TraceReport:
-        data = json.loads(text)
-        return cls(**data)
-
-
-@dataclass(frozen=True)
-class TraceFile:
-    taxi: str
-    path: Path
-
-
-def _entries(folder: Path) -> list[Path]:
-    """The folder's entries, sorted; TraceError naming it when it cannot be listed."""
-    try:
-        if folder.exists() and not folder.is_dir():
-            raise TraceError(
-                f"history.traces {folder} is a file; give the folder that holds the "
-                "new_<cabid>.txt[.gz] files"
-            )
-        if not folder.is_dir():
-            raise TracesMissingError(
-                f"trace folder not found: {folder} (the cabspotting traces, CRAWDAD "
-                "epfl/mobility, do not ship with rhcsumo: get them and set history.traces to "
-                "the folder that holds their new_<cabid>.txt[.gz] files)"
-            )
-        return sorted(folder.iterdir())
-    except OSError as exc:
-        raise TraceError(f"{folder}: cannot list the trace folder ({exc.strerror})") from None
-
-
-def _check_trace_entry(path: Path) -> None:
-    """TraceError naming a trace file's path when it is not a readable regular file."""
-    try:
-        if path.is_symlink() and not path.exists():
-            try:
-                path.resolve(strict=True)
-            except RuntimeError:
-                raise TraceError(f"{path}: a loop of symbolic links, not a trace file") from None
-            except OSError as exc:
-                if exc.errno == errno.ELOOP:
-                    raise TraceError(
-                        f"{path}: a loop of symbolic links, not a trace file"
-                    ) from None
-            raise TraceError(f"{path}: a broken symbolic link (to {os.readlink(path)})")
-        if path.is_dir():
-            raise TraceError(f"{path}: a folder, not a trace file; rename or remove it")
-        if not path.is_file():
-            raise TraceError(f"{path}: not a regular file (a device or pipe); remove it")
-    except OSError as exc:
-        raise TraceError(f"{path}: cannot read the trace file ({exc.strerror})") from None
-
-
-def find_trace_files(folder: Path, taxis: Sequence[str] | None = None) -> list[TraceFile]:
-    """The ``new_<cabid>.txt[.gz]`` files of a folder, by taxi id; other files are ignored
-    (:func:`ignored_files` counts them)."""
-    folder = Path(folder)
-    found: dict[str, Path] = {}
-    for path in _entries(folder):
-        match = _FILE_NAME.match(path.name)
-        if match is None:
-            continue
-        _check_trace_entry(path)
-        cab = match["cab"]
-        if cab in found:
-            raise TraceError(
-                f"taxi {cab!r} has two trace files in {folder}: {found[cab].name} and "
-                f"{path.name}; keep one"
-            )
-        found[cab] = path
-    if not found:
-        raise TracesMissingError(
-            f"no trace files (new_<cabid>.txt or new_<cabid>.txt.gz) in {folder}"
-        )
-    if taxis is not None:
-        missing = [t for t in taxis if t not in found]
-        if missing:
-            raise TraceError(f"no trace file for taxi(s) {', '.join(missing[:5])} in {folder}")
-        found = {t: found[t] for t in taxis}
-    return [TraceFile(cab, path) for cab, path in sorted(found.items())]
-
-
-def ignored_files(folder: Path) -> list[str]:
-    """The names of the folder's entries that are not trace files."""
-    return [p.name for p in _entries(Path(folder)) if _FILE_NAME.match(p.name) is None]
-
-
-def fingerprint(folder: Path) -> dict[str, Any]:
-    """The trace files of ``folder`` by name, size and modification time: ``files``, ``bytes``
-    and ``sha256`` of that list, as the trace cache is keyed (hashing the content instead reads
-    all 95 MB of the cabspotting files, 0.14 s from the page cache). What a learned-model cache
-    key and a run's manifest record; TraceError if there are no traces."""
-    stats = [(f.path.name, f.path.stat()) for f in find_trace_files(folder)]
-    text = ";".join(f"{name}:{st.st_size}:{st.st_mtime_ns}" for name, st in stats)
-    return {
-        "files": len(stats),
-        "bytes": sum(st.st_size for _, st in stats),
-        "sha256": hashlib.sha256(text.encode()).hexdigest(),
-    }
-
-
-# ----------------------------------------------------------------------------- parsing one file
 
 
 @dataclass
