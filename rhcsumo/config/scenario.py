@@ -204,6 +204,11 @@ class Scenario(HistoryScenario):
         step = self.simulation.step_length_s
         match = self.dispatch.matching_period_s
         t2 = self.dispatch.period_s
+        if match > self.simulation.duration_s:
+            raise ValueError(
+                f"dispatch.matching_period_s ({match:g} s) is longer than the simulated window "
+                f"({self.simulation.duration_s:g} s): no request would ever be matched"
+            )
         count = match / step
         if count < 1 - 1e-9 or abs(count - round(count)) > 1e-9:
             below, above = max(1, math.floor(count)) * step, (math.floor(count) + 1) * step
