@@ -258,7 +258,7 @@ def test_aliases_that_expand_to_a_huge_value_are_refused_with_a_short_message(
         return
     with pytest.raises(ConfigError) as info:
         read_yaml(path)
-    assert "expands to more than" in str(info.value) and len(str(info.value)) < 300
+    assert "holds more than 100,000 values" in str(info.value) and len(str(info.value)) < 300
 
 
 def test_a_validation_error_quotes_at_most_about_a_hundred_characters(tmp_path: Path):

@@ -178,8 +178,8 @@ def load_yaml_text(text: str) -> Any:
             raise yaml.composer.ComposerError(
                 None,
                 None,
-                f"the file expands to more than {MAX_YAML_VALUES:,} values through its aliases "
-                "(*name); write the values out instead",
+                f"it holds more than {MAX_YAML_VALUES:,} values (an alias *name counts its "
+                "whole value again), far more than any scenario",
                 node.start_mark,
             )
         return loader.construct_document(node)
