@@ -480,3 +480,12 @@ def test_every_error_class_is_one_line_in_the_cli(tmp_path: Path):
     from rhcsumo.cli import _one_line
 
     assert "\n" not in _one_line(RhcsumoError("a\nb\n  c"))
+
+
+def test_two_overrides_of_one_key_are_refused(tmp_path: Path):
+    from rhcsumo.config.loading import load_scenario
+
+    scenario = PROJECT / "scenarios" / "grid-smoke.yaml"
+    with pytest.raises(ConfigError, match="set the same key; give it once"):
+        load_scenario(scenario, ["fleet.size=10", "fleet.size=20"])
+    assert load_scenario(scenario, ["fleet.size=10", "fleet.placement=uniform"]).fleet.size == 10

@@ -202,6 +202,19 @@ def parse_key_path(key: str, source: str) -> list[str | int]:
     return [int(p) if p.isascii() and p.isdigit() else p for p in key.split(".")]
 
 
+def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
+    """ConfigError when two overrides set one key (the last would win silently); the options
+    ``--replications``, ``--dates`` and ``--baseline`` are overrides of theirs too."""
+    seen: dict[tuple[str | int, ...], str] = {}
+    for text in overrides:
+        path = tuple(parse_override(text)[0])
+        if path in seen:
+            raise ConfigError(
+                f"--set {clip(seen[path])} and --set {clip(text)} set the same key; give it once"
+            )
+        seen[path] = text
+
+
 def apply_override(data: dict[str, Any], text: str) -> dict[str, Any]:
     """Return a copy of the raw scenario mapping with one ``--set`` override applied."""
     path, value = parse_override(text)
@@ -323,6 +336,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     """Load, override and validate a scenario file; raise ConfigError with one line on failure."""
     path = Path(path)
     data = read_yaml(path)
+    check_overrides(overrides)
     for text in overrides:
         data = apply_override(data, text)
     source = str(path) + (" (with --set overrides)" if overrides else "")
@@ -340,6 +354,7 @@ def load_history_scenario(
     reads (name, regions, dispatch, history, output)."""
     path = Path(path)
     data = read_yaml(path)
+    check_overrides(overrides)
     for text in overrides:
         data = apply_override(data, text)
     source = str(path) + (" (with --set overrides)" if overrides else "")

@@ -35,6 +35,7 @@ from rhcsumo.config.dispatchers import dispatcher_label
 from rhcsumo.config.loading import (
     apply_override,
     check_file_kind,
+    check_overrides,
     format_validation_error,
     read_yaml,
 )
@@ -61,6 +62,7 @@ def load_replay(path: str | Path, overrides=()) -> list[tuple[dict[str, Any], Re
 
     path = Path(path)
     data = read_yaml(path)
+    check_overrides(list(overrides))
     if "base" not in data:
         for text in overrides:
             data = apply_override(data, text)
