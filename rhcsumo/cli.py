@@ -181,7 +181,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     replications = replication_overrides(args.replications, args.dates, args.baseline)
     scenario = load_scenario(args.scenario, [*args.overrides, *replications])
     output_folder(scenario.output.folder, "output.folder")
-    cache_folder(scenario.history.cache_dir)
+    cache_folder(scenario)
     single = single_replication(scenario)
     # the inputs of every run, as validate checks them, before the first run starts
     if single is None:
@@ -247,6 +247,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.executor == "dask" and args.jobs is not None:
         raise RhcsumoError("--jobs is for the local executor; Dask workers set their --nthreads")
     runs = load_sweep(args.sweep)
+    folder = runs[0].scenario.output.folder / Path(args.sweep).stem
+    output_folder(folder, f"{args.sweep}: the base scenario's output.folder")
+    for scenario in {str(run.scenario.history.cache_dir): run.scenario for run in runs}.values():
+        cache_folder(scenario)
     check_runs(
         ((f"{args.sweep} (run {run.run_id}: {_params(run.params)})", run.scenario) for run in runs),
         show_progress=not args.no_progress,
@@ -256,10 +260,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if args.executor == "dask"
         else LocalExecutor(args.jobs or os.cpu_count() or 1)
     )
-    folder = runs[0].scenario.output.folder / Path(args.sweep).stem
-    output_folder(folder, f"{args.sweep}: the base scenario's output.folder")
-    for cache in {run.scenario.history.cache_dir for run in runs}:
-        cache_folder(cache)
     result = run_sweep(runs, folder, executor, show_progress=not args.no_progress)
     table = result.table
     bad = table[table["status"] != "completed"] if len(table) else table
@@ -326,7 +326,7 @@ def _cmd_learn_demand(args: argparse.Namespace) -> int:
 
     scenario = load_history_scenario(args.scenario, args.overrides)
     output_folder(scenario.history_folder, "output.folder")
-    cache_folder(scenario.history.cache_dir)
+    cache_folder(scenario)
     output_folder(scenario.model_path.parent, "history.model")
     output_file(scenario.model_path, "history.model")
     result = learn_demand(scenario, progress=not args.no_progress)

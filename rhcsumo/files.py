@@ -117,10 +117,18 @@ def output_folder(path: Path, key: str, create: bool = True) -> Path:
 TEMPORARY_SUFFIX = 16
 
 
-def cache_folder(path: Path | None, create: bool = True) -> None:
-    """:func:`output_folder` for ``history.cache_dir`` (None: no cache)."""
-    if path is not None:
-        output_folder(path, "history.cache_dir", create=create)
+def cache_folder(scenario: Any, create: bool = True) -> None:
+    """:func:`output_folder` for ``history.cache_dir`` when the scenario reads traces or a
+    learned model (a Poisson run without an RHC never touches the cache; None: no cache)."""
+    path = scenario.history.cache_dir
+    if path is None:
+        return
+    demand = getattr(scenario, "demand", None)
+    kinds = {d.kind for d in getattr(scenario, "dispatchers", [])}
+    poisson = demand is not None and demand.kind == "poisson"
+    if poisson and not kinds & {"rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust"}:
+        return
+    output_folder(path, "history.cache_dir", create=create)
 
 
 def output_file(path: Path, key: str) -> Path:

@@ -1,6 +1,7 @@
 """``python -m rhcsumo validate FILE``: a scenario, a sweep file, a trace replay scenario (or a
 sweep over one) or a learn-demand scenario, checked as the command that runs it would check it
-before its first run, without starting SUMO (docs/errors.md, "Where errors are found")."""
+before its first run, without simulating (the sumo binary checks the options for one step;
+docs/errors.md, "Where errors are found")."""
 
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ def validate_command(args: argparse.Namespace) -> int:
         return _validate_history(args)
     scenario = load_scenario(args.scenario, args.overrides)
     output_folder(scenario.output.folder, "output.folder", create=False)
-    cache_folder(scenario.history.cache_dir, create=False)
+    cache_folder(scenario, create=False)
     scenario, skipped = runnable_dispatchers(scenario)
     for label, reason in skipped.items():
         print(f"warning: {label} would be skipped: {reason}", file=sys.stderr)
@@ -59,6 +60,16 @@ def validate_command(args: argparse.Namespace) -> int:
     print(f"estimated: {summary(road_estimates(scenario))}")
     reps = scenario.replications
     if reps is not None and reps.count > 1:
+        from rhcsumo.experiment.preflight import check_runs
+        from rhcsumo.experiment.replications import replication_runs
+
+        check_runs(  # every replication's inputs, as run checks them
+            (
+                (f"{args.scenario} (replication {params_text(run.params)})", run.scenario)
+                for run in replication_runs(scenario)
+            ),
+            show_progress=False,
+        )
         dates = ", ".join(reps.dates) if reps.dates else "demand.date"
         print(
             f"replications: {reps.count} per dispatcher (dates {dates}; {reps.seeds} seed(s) "
@@ -98,7 +109,7 @@ def _validate_history(args: argparse.Namespace) -> int:
     estimates = model_estimates(scenario, scenario.regions.n)
     check_sizes(estimates)
     output_folder(scenario.history_folder, "output.folder", create=False)
-    cache_folder(scenario.history.cache_dir, create=False)
+    cache_folder(scenario, create=False)
     print(
         f"{args.scenario}: valid learn-demand scenario {scenario.name!r}: {scenario.regions.n} "
         f"regions, t1 {scenario.history.slot_s} s, traces {scenario.history.traces}; the model "
@@ -120,10 +131,12 @@ def _validate_sweep(args: argparse.Namespace) -> int:
     does before its first run."""
     from rhcsumo.experiment.preflight import check_runs
     from rhcsumo.experiment.sweep_spec import load_sweep
+    from rhcsumo.files import output_folder
 
     if args.overrides:
         raise RhcsumoError("validate: --set is for scenario files; put a sweep's values in set:")
     runs = load_sweep(args.scenario)
+    output_folder(runs[0].scenario.output.folder, "output.folder", create=False)
     prepared = check_runs(
         (f"{args.scenario} (run {run.run_id}: {params_text(run.params)})", run.scenario)
         for run in runs
@@ -147,7 +160,7 @@ def _validate_replay(args: argparse.Namespace) -> int:
     variants = load_replay(args.scenario, args.overrides)
     first = variants[0][1]
     output_folder(first.output.folder, "output.folder", create=False)
-    cache_folder(first.history.cache_dir, create=False)
+    cache_folder(first, create=False)
     methods = ", ".join(d.name or d.kind for d in first.dispatchers)
     dates = first.replay.dates
     every = {"weekdays": "every weekday", "weekend": "every weekend day"}

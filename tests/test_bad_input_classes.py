@@ -486,6 +486,6 @@ def test_two_overrides_of_one_key_are_refused(tmp_path: Path):
     from rhcsumo.config.loading import load_scenario
 
     scenario = PROJECT / "scenarios" / "grid-smoke.yaml"
-    with pytest.raises(ConfigError, match="set the same key; give it once"):
+    with pytest.raises(ConfigError, match="set the same key"):
         load_scenario(scenario, ["fleet.size=10", "fleet.size=20"])
     assert load_scenario(scenario, ["fleet.size=10", "fleet.placement=uniform"]).fleet.size == 10

@@ -210,7 +210,8 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
         path = tuple(parse_override(text)[0])
         if path in seen:
             raise ConfigError(
-                f"--set {clip(seen[path])} and --set {clip(text)} set the same key; give it once"
+                f"{clip(seen[path])} and {clip(text)} set the same key (from --set, or "
+                "--replications, --dates, --baseline); give it once"
             )
         seen[path] = text
 

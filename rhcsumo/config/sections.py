@@ -32,8 +32,8 @@ from rhcsumo.config.limits import DAY_S, MAX_RUNS, MAX_SIMULATED_S
 class SimulationConfig(_Strict):
     """The SUMO clock and process options.
 
-    ``sumo_options`` are further SUMO options, e.g. ``["--time-to-teleport", "300"]``; a run
-    starts in its run folder, so a relative output path lands there. Options rhcsumo sets from
+    ``sumo_options`` are further SUMO options, e.g. ``["--time-to-teleport", "300"]``; a
+    relative path in them is relative to the folder the command runs in. Options rhcsumo sets from
     the scenario (``--begin``, ``--end``, ``--step-length``, ``--seed``, the network, routes,
     log and tripinfo, the taxi dispatch algorithm) and options that make SUMO do something else
     (``--help``, ``--version``, a configuration file) are refused, and SUMO itself checks the

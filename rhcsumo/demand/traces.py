@@ -145,7 +145,9 @@ def _parse_fast(data: bytes) -> tuple[np.ndarray, ...] | None:
     ``\\r``, so a file with one goes slow, which counts lines the same way."""
     if not data.strip() or b"\r" in data.replace(b"\r\n", b"\n"):
         return None
-    if data.translate(None, _FAST_BYTES):  # anything but digits, signs, dots, exponents, space
+    if data.replace(b"\r\n", b"\n").translate(
+        None, _FAST_BYTES
+    ):  # anything but digits, signs, dots, exponents, space
         return None
     try:
         table = pacsv.read_csv(

@@ -65,7 +65,7 @@ def check_runs(runs: Iterable[tuple[str, Scenario]], show_progress: bool = True)
     distinct dispatcher once per inputs; a ConfigError that starts with the run's label on the
     first problem. Returns how many distinct inputs were prepared."""
     runs = list(runs)
-    seen_inputs: set[str] = set()
+    seen_inputs: dict[str, RunInputs] = {}
     seen_dispatchers: set[str] = set()
     with tempfile.TemporaryDirectory(prefix="rhcsumo-preflight-") as tmp:
         networks: dict[str, Path] = {}
@@ -83,17 +83,11 @@ def check_runs(runs: Iterable[tuple[str, Scenario]], show_progress: bool = True)
             ]
             if key in seen_inputs and not pending:
                 continue
-            try:
-                net_key = _digest(scenario.resolved()["network"])
-                if net_key not in networks:
-                    folder = Path(tmp) / str(len(networks))
-                    folder.mkdir()
-                    networks[net_key] = network_file_for(scenario, folder)
-                network_file = networks[net_key]
-                check_sumo(scenario, network_file)
-                inputs = prepare_inputs(scenario, network_file)
-            except RhcsumoError as exc:
-                raise ConfigError(f"{label}: {exc}") from None
+            if key in seen_inputs:
+                inputs = seen_inputs[key]
+            else:
+                inputs = _prepare(label, scenario, networks, Path(tmp))
+            seen_inputs[key] = inputs
             for cfg in pending:
                 try:
                     make_dispatcher(cfg, scenario, inputs)
@@ -102,6 +96,20 @@ def check_runs(runs: Iterable[tuple[str, Scenario]], show_progress: bool = True)
                         f"{label}, dispatcher {dispatcher_label(cfg)}: {exc}"
                     ) from None
                 seen_dispatchers.add(_digest([key, cfg.model_dump(mode="json")]))
-            seen_inputs.add(key)
         bar.close()
     return len(seen_inputs)
+
+
+def _prepare(label: str, scenario: Scenario, networks: dict[str, Path], tmp: Path) -> RunInputs:
+    """A run's network (generated once per spec), SUMO's check and its inputs."""
+    try:
+        net_key = _digest(scenario.resolved()["network"])
+        if net_key not in networks:
+            folder = tmp / str(len(networks))
+            folder.mkdir()
+            networks[net_key] = network_file_for(scenario, folder)
+        network_file = networks[net_key]
+        check_sumo(scenario, network_file)
+        return prepare_inputs(scenario, network_file)
+    except RhcsumoError as exc:
+        raise ConfigError(f"{label}: {exc}") from None

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import resource
 import time
 from collections.abc import Callable
@@ -84,9 +83,8 @@ def run_dispatcher(
     run_dir = run_dir.resolve()
     network_file = Path(network_file).resolve()
     run_dir.mkdir(parents=True, exist_ok=False)
-    if capture_console:  # a process of its own: relative outputs of sumo_options land here
+    if capture_console:
         redirect_console(run_dir / "console.log")
-        os.chdir(run_dir)
     cfg = next(d for d in scenario.dispatchers if dispatcher_label(d) == label)
     started_at = datetime.now(UTC)
     wall_start = time.perf_counter()

@@ -178,7 +178,7 @@ def run_replay(
     name = Path(path).stem if len(variants) > 1 else first.name
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     for scenario in {id(s): s for _, s in variants}.values():
-        cache_folder(scenario.history.cache_dir)
+        cache_folder(scenario)
     base = output_folder(out_root or first.output.folder / name, "output.folder")
     root = base / stamp
     root.mkdir(exist_ok=False)

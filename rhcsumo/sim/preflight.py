@@ -8,7 +8,8 @@ option:
    ``--save-configuration``, a configuration file);
 2. ``gui: true`` without a display (neither ``DISPLAY`` nor ``WAYLAND_DISPLAY`` is set);
 3. the options as SUMO reads them: the ``sumo`` binary (not libsumo, so nothing of a run's
-   process is touched) loads the run's network with them for one step, in a scratch folder,
+   process is touched) loads the run's network with them for one step, in the folder the
+   command runs in (where a run resolves their relative paths),
    and any ``Error:`` line it prints is the message. An unknown option, a value of the wrong
    type, a file that is not there or an output that cannot be written is found in about a
    second (sf-north's network loads in 0.9 s).
@@ -51,6 +52,8 @@ NOT_A_RUN = {
     "--save-commented": "writes a configuration file",
     "--configuration-file": "reads the whole run from a configuration file",
     "-c": "reads the whole run from a configuration file",
+    "--remote-port": "waits for a TraCI client",
+    "--num-clients": "waits for TraCI clients",
 }
 CHECK_TIMEOUT_S = 120
 
@@ -62,6 +65,8 @@ def _option_names(options: list[str]) -> list[str]:
 
 def check_static(options: list[str], gui: bool) -> None:
     """Checks 1 and 2 (no SUMO needed)."""
+    if any("\0" in item for item in options):
+        raise ConfigError(f"{KEY}: an option holds a NUL character")
     for name in _option_names(options):
         if name in SET_BY_RHCSUMO:
             raise ConfigError(
@@ -98,11 +103,11 @@ def check_with_sumo(
         "true",
         *options,
     ]
-    with tempfile.TemporaryDirectory(prefix="rhcsumo-options-") as scratch:
+    with tempfile.TemporaryDirectory(prefix="rhcsumo-options-"):
         try:
             done = subprocess.run(
                 command,
-                cwd=scratch,  # relative outputs of the options land here, not beside the user
+                cwd=os.getcwd(),  # where a run resolves the options' relative paths
                 capture_output=True,
                 text=True,
                 errors="replace",
