@@ -24,11 +24,12 @@ def validate_command(args: argparse.Namespace) -> int:
     from rhcsumo.experiment.preflight import check_scenario
     from rhcsumo.files import cache_folder, output_folder
 
-    if _is_replay_file(Path(args.scenario)):
+    kind = _file_kind(Path(args.scenario))
+    if kind in ("replay", "replay-sweep"):
         return _validate_replay(args)
-    if _is_sweep_file(Path(args.scenario)):
+    if kind == "sweep":
         return _validate_sweep(args)
-    if _is_history_file(Path(args.scenario)):
+    if kind == "history":
         return _validate_history(args)
     scenario = load_scenario(args.scenario, args.overrides)
     output_folder(scenario.output.folder, "output.folder", create=False)
@@ -78,26 +79,29 @@ def validate_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _is_replay_file(path: Path) -> bool:
-    """A trace replay scenario, or a sweep over one (its base has a replay section)."""
-    from rhcsumo.config.loading import read_yaml
-
-    data = read_yaml(path)
-    if "base" in data and isinstance(data["base"], str):
-        try:
-            data = read_yaml((path.resolve().parent / data["base"]).resolve())
-        except RhcsumoError:
-            return False
-    return "replay" in data and "simulation" not in data
-
-
-def _is_history_file(path: Path) -> bool:
-    """A scenario for learn-demand only: none of the sections a run needs."""
+def _file_kind(path: Path) -> str:
+    """``sweep``, ``replay-sweep`` (a sweep whose base has a replay section), ``replay``,
+    ``history`` (a learn-demand scenario: history and none of the sections a run needs) or
+    ``road``, from one reading of the file (and of a sweep's base)."""
     from rhcsumo.config.loading import RUN_SECTIONS, read_yaml
 
     data = read_yaml(path)
+
+    def replay(data: dict) -> bool:
+        return "replay" in data and "simulation" not in data
+
+    if "base" in data and "axes" in data:
+        if not isinstance(data["base"], str):
+            return "sweep"  # load_sweep names what is wrong with base
+        try:
+            base = read_yaml((path.resolve().parent / data["base"]).resolve())
+        except RhcsumoError:
+            return "sweep"
+        return "replay-sweep" if replay(base) else "sweep"
+    if replay(data):
+        return "replay"
     has_run = any(key in data for key in RUN_SECTIONS)
-    return "history" in data and not has_run and "replay" not in data
+    return "history" if "history" in data and not has_run else "road"
 
 
 def _validate_history(args: argparse.Namespace) -> int:
@@ -117,13 +121,6 @@ def _validate_history(args: argparse.Namespace) -> int:
     )
     print(f"estimated: {summary(estimates)}")
     return 0
-
-
-def _is_sweep_file(path: Path) -> bool:
-    from rhcsumo.config.loading import read_yaml
-
-    data = read_yaml(path)
-    return "base" in data and "axes" in data
 
 
 def _validate_sweep(args: argparse.Namespace) -> int:

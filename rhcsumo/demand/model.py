@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from rhcsumo.demand import history
-from rhcsumo.demand.model_checks import _ARRAYS, DAY_TYPES, arrays_in, check_model
+from rhcsumo.demand.model_checks import _ARRAYS, DAY_TYPES, check_model
 from rhcsumo.errors import ModelError, clip
 from rhcsumo.files import npz_shapes
 from rhcsumo.network.regions import Partition, partition_from_dict
@@ -110,11 +110,16 @@ class DemandModel:
     @classmethod
     def load(cls, path: str | Path) -> DemandModel:
         path = Path(path)
-        if path.is_file():
+        if path.is_file():  # sized from the headers before anything is loaded
             try:
-                npz_shapes(path)
+                names = set(npz_shapes(path))
             except ValueError as exc:
                 raise ModelError(f"{path}: not a demand model file ({exc})") from None
+            unknown = sorted(names - {*_ARRAYS, "meta"})
+            if unknown:
+                raise ModelError(
+                    f"{path}: unknown array(s) {', '.join(unknown)}; not a demand model"
+                )
         try:
             # our own handle: np.load leaves its file open when the zip is corrupt
             with path.open("rb") as handle, np.load(handle, allow_pickle=False) as data:
@@ -142,9 +147,6 @@ class DemandModel:
                 f"{path}: demand model version {meta.get('version')} is not {MODEL_VERSION}; "
                 "learn it again with python -m rhcsumo learn-demand"
             )
-        unknown = sorted(set(arrays_in(path)) - {*_ARRAYS, "meta"})
-        if unknown:
-            raise ModelError(f"{path}: unknown array(s) {', '.join(unknown)}; not a demand model")
         for key in ("slot_s", "mobility_slot_s", "bootstrap", "seed"):
             value = meta.get(key)
             if isinstance(value, bool) or not isinstance(value, int):

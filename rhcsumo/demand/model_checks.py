@@ -12,7 +12,6 @@ import numpy as np
 
 from rhcsumo.demand import history
 from rhcsumo.errors import ModelError, clip
-from rhcsumo.files import npz_shapes
 
 if TYPE_CHECKING:
     from rhcsumo.demand.model import DemandModel
@@ -23,11 +22,6 @@ _ARRAYS = ("r_mean", "r_var", "r_lo", "r_hi", "dp_mean", "dp_var", "pd", "C", "C
 # Tolerances of the checks below: the learned arrays are sums and quotients of float64 counts.
 _SUM_TOLERANCE = 1e-6
 _MAX_PER_SLOT = 1e7  # requests or drop-offs per region and slot: far above any city
-
-
-def arrays_in(path: Path) -> list[str]:
-    """The names of the arrays of a .npz file (from its headers)."""
-    return list(npz_shapes(path))
 
 
 def check_model(model: DemandModel, path: Path) -> None:

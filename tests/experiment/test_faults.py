@@ -255,7 +255,8 @@ def test_a_run_folder_that_becomes_a_file_fails_that_run_only(tmp_path: Path):
     assert proc.returncode == 1, (out, err)
     assert "Traceback" not in err
     comparison = (run.parent / "comparison.md").read_text()
-    assert "| b |" in comparison or "b" in comparison
+    header, _, status = comparison.splitlines()[:3]
+    assert header == "| metric | a | b |" and status == "| status | failed | completed |"
     b = json.loads((run.parent / "b" / "summary.json").read_text())
     assert b["status"] == "completed"
     assert "a:" in out and "could not be written" in out
