@@ -10,8 +10,10 @@ the run writes its folder (see :func:`rhcsumo.experiment.run.run_dispatcher`), e
 Progress (simulated seconds) goes as one number per line to the file descriptor named by
 ``RHCSUMO_PROGRESS_FD``, since libsumo's console output owns stdout. SIGINT, SIGTERM and the
 death of the parent (Linux) interrupt the run like Ctrl-C: what was recorded is written with
-status ``interrupted``, and further signals are ignored until it is. Exit status 0 when the
-summary was written, 130 when interrupted.
+status ``interrupted``, and further signals are ignored until it is. The signal raises
+KeyboardInterrupt where the run is, and if code there swallows it (a finalizer run by the
+garbage collector prints it and goes on), the next progress report raises it again. Exit status
+0 when the summary was written, 130 when interrupted.
 """
 
 from __future__ import annotations
@@ -22,16 +24,20 @@ import json
 import os
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 PROGRESS_FD = "RHCSUMO_PROGRESS_FD"
 _PR_SET_PDEATHSIG = 1
+_interrupted = False  # a signal arrived: the run stops at the next progress report at the latest
 
 
 def _interrupt(signum: int, frame: Any) -> None:
     """The first SIGTERM or SIGINT interrupts the run; any later one is ignored, so that the
     run can write what it recorded (a dying parent can deliver its death signal twice)."""
+    global _interrupted
+    _interrupted = True
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     raise KeyboardInterrupt
@@ -46,6 +52,17 @@ def _die_with_parent() -> None:
         pass
 
 
+def _progress_writer(stream: TextIO | None) -> Callable[[float], None]:
+    def progress(elapsed_s: float) -> None:
+        if _interrupted:  # the signal's KeyboardInterrupt was swallowed where it arrived
+            raise KeyboardInterrupt
+        if stream is not None:
+            with contextlib.suppress(OSError):  # nobody listens any more
+                stream.write(f"{elapsed_s:.0f}\n")
+
+    return progress
+
+
 def main() -> int:
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
@@ -55,12 +72,7 @@ def main() -> int:
     from rhcsumo.experiment.run import run_dispatcher
 
     fd = os.environ.get(PROGRESS_FD)
-    stream = os.fdopen(int(fd), "w", buffering=1) if fd else None
-
-    def progress(elapsed_s: float) -> None:
-        if stream is not None:
-            with contextlib.suppress(OSError):  # nobody listens any more
-                stream.write(f"{elapsed_s:.0f}\n")
+    progress = _progress_writer(os.fdopen(int(fd), "w", buffering=1) if fd else None)
 
     try:
         run_dispatcher(

@@ -304,3 +304,26 @@ def test_another_seed_gives_other_tables(tmp_path: Path):
         assert done.returncode == 0, done.stderr
         requests.append((folder / "rhc" / "requests.parquet").read_bytes())
     assert requests[0] != requests[1]
+
+
+def test_a_swallowed_interrupt_stops_the_run_at_the_next_progress_report(monkeypatch):
+    import io
+
+    from rhcsumo.experiment import worker
+
+    monkeypatch.setattr(worker, "_interrupted", False)
+    stream = io.StringIO()
+    progress = worker._progress_writer(stream)
+    progress(60.0)
+    assert stream.getvalue() == "60\n"
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        # a finalizer that swallows what the signal raised where it arrived
+        with contextlib.suppress(KeyboardInterrupt):
+            worker._interrupt(signal.SIGINT, None)
+        with pytest.raises(KeyboardInterrupt):
+            progress(120.0)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    assert stream.getvalue() == "60\n"
