@@ -128,7 +128,16 @@ def _parser() -> argparse.ArgumentParser:
         "instance", help="instance file with P0, W, r, C, alpha, beta [R1 R2 Rtilde]"
     )
     solve.add_argument("--out", required=True, help="result file (.npz) to write")
-    solve.add_argument("--solver", choices=("clarabel", "highs"), default="clarabel")
+    solve.add_argument(
+        "--method",
+        choices=("exact", "scalable"),
+        default="exact",
+        help="exact: the paper's LP, rounded (default); scalable: integral orders from a "
+        "min-cost flow and a region LP (docs/optimizer.md)",
+    )
+    solve.add_argument(
+        "--solver", choices=("clarabel", "highs"), default="clarabel", help="for --method exact"
+    )
     solve.add_argument(
         "--time-limit",
         type=float,
@@ -341,21 +350,25 @@ def _cmd_learn_demand(args: argparse.Namespace) -> int:
 def _cmd_solve(args: argparse.Namespace) -> int:
     from rhcsumo.control.rhc.instance import load_instance
     from rhcsumo.control.rhc.lp import DispatchLP, save_solution
+    from rhcsumo.control.rhc.scalable import solve_scalable
     from rhcsumo.files import output_file
 
     if args.time_limit is not None and not args.time_limit > 0:  # NaN too
         raise RhcsumoError(f"--time-limit must be > 0 (got {args.time_limit:g})")
     output_file(Path(args.out), "--out")
     instance = load_instance(args.instance)
-    lp = DispatchLP(instance.N, instance.n, instance.T, solver=args.solver)
-    solution = lp.solve(instance, label=args.instance, time_limit_s=args.time_limit)
+    if args.method == "scalable":
+        solution = solve_scalable(instance, time_limit_s=args.time_limit, label=args.instance)
+    else:
+        lp = DispatchLP(instance.N, instance.n, instance.T, solver=args.solver)
+        solution = lp.solve(instance, label=args.instance, time_limit_s=args.time_limit)
     save_solution(args.out, solution)
     t = solution.telemetry
     print(
         f"{args.instance}: {t.status} ({instance.sizes}); objective {solution.objective:.8g} "
         f"(J_E {solution.J_E:.6g}, J_D {solution.J_D:.6g}); "
         f"rounded {solution.objective_rounded:.8g}, epsilon {solution.alpha_violation:.3g}; "
-        f"{t.solver} {t.iterations} iterations, "
+        f"{t.solver} {t.iterations} {'rounds' if args.method == 'scalable' else 'iterations'}, "
         f"compile {t.compile_time_s:.2f} s, solve {t.solve_time_s:.2f} s -> {args.out}"
     )
     return 0

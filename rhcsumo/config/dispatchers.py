@@ -85,6 +85,11 @@ class RhcDispatcherConfig(_Strict):
     ``alpha_deg`` and ``beta_per_deg`` are their counterparts in degrees of longitude and
     latitude, the paper's unit, for the trace replay only (defaults 0.05 and 1; a road run
     refuses them).
+
+    ``method`` is how each step is solved: ``exact``, the paper's LP with its rounding (the
+    reference, with ``solver``), or ``scalable``, integral orders from a min-cost flow for step 1
+    and a region-level LP for the later steps (:mod:`rhcsumo.control.rhc.scalable`; for
+    thousands of taxis; ``solver`` is then unused).
     """
 
     kind: Literal["rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust"]
@@ -93,6 +98,7 @@ class RhcDispatcherConfig(_Strict):
     alpha_m: float = Field(3000.0, gt=0, le=1_000_000)
     beta_per_km: float = Field(0.005, ge=0, le=1e6)
     solver: Literal["clarabel", "highs"] = "clarabel"
+    method: Literal["exact", "scalable"] = "exact"
     match_across_regions: bool = True
     time_budget_s: float | None = Field(None, gt=0, le=86_400)
     # the trace replay's knobs (it plans in degrees of longitude and latitude, as the paper);

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from rhcsumo.config.dispatchers import RHC_KINDS
 
@@ -39,6 +39,10 @@ MAX_LP_VARIABLES = 2_000_000
 # ... and over a run: variables times steps (a day of 1,000 taxis, 16 regions, T = 4 at t2 = 10
 # minutes is 9.2e6; at the limit a run spends days in the solver)
 MAX_LP_VARIABLE_STEPS = 1_000_000_000
+# method: scalable: a taxi-to-region arc per vacant taxi and region in step 1's min-cost flow
+# (10,000 taxis x 100 regions is 1e6 arcs, 0.1 s), and a region LP of n x n flows per later step
+MAX_FLOW_ARCS = 20_000_000
+MAX_REGION_LP_VARIABLES = 2_000_000
 MAX_RUNS = 10_000  # dispatcher runs of one command (a sweep, replications, replay days)
 # A learned model holds C per t2 slot and day type (S2 x n x n each) and learning holds the
 # trip counts of every day: 5e7 values a day is 400 MB.
@@ -195,7 +199,9 @@ def road_estimates(scenario: Scenario) -> list[Estimate]:
             )
         )
     for d in scenario.dispatchers:
-        if d.kind in RHC_KINDS:
+        if d.kind in RHC_KINDS and getattr(d, "method", "exact") == "scalable":
+            out.extend(_scalable_estimates(d, fleet, n))
+        elif d.kind in RHC_KINDS:
             T = d.horizon_steps
             out.append(
                 Estimate(
@@ -204,7 +210,7 @@ def road_estimates(scenario: Scenario) -> list[Estimate]:
                     float(fleet) * n * T,
                     MAX_LP_VARIABLES,
                     f"{fleet:,} taxis x {n:,} regions x {T} steps",
-                    "use fewer taxis, regions or horizon steps",
+                    "use fewer taxis, regions or horizon steps, or method: scalable",
                 )
             )
             steps = max(1, math.ceil(duration / scenario.dispatch.period_s))
@@ -252,3 +258,27 @@ def sweep_runs(count: int, source: str) -> Estimate:
         "the product of the axes' lengths",
         "split the sweep into parts",
     )
+
+
+def _scalable_estimates(d: Any, fleet: int, n: int) -> list[Estimate]:
+    """The sizes of ``method: scalable``: step 1's flow arcs and the later steps' region LP."""
+    label = f"dispatchers.{d.name or d.kind}"
+    later = max(d.horizon_steps - 1, 0)
+    return [
+        Estimate(
+            "min-cost flow arcs at most",
+            f"{label}: fleet.size, regions",
+            float(fleet) * n,
+            MAX_FLOW_ARCS,
+            f"{fleet:,} taxis x {n:,} regions",
+            "use fewer taxis or regions",
+        ),
+        Estimate(
+            "region LP variables at most",
+            f"{label}: regions, horizon_steps",
+            float(n) * n * later,
+            MAX_REGION_LP_VARIABLES,
+            f"{n:,} x {n:,} region pairs x {later} later steps",
+            "use fewer regions or horizon steps",
+        ),
+    ]

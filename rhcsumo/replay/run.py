@@ -180,6 +180,7 @@ def replay_method(
             beta,
             cfg.horizon_steps,
             solver=cfg.solver,
+            method=cfg.method,
             time_budget_s=cfg.time_budget_s,
             label=label,
             unit="deg",

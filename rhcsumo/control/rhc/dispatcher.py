@@ -80,6 +80,7 @@ class RhcDispatcher(BaseDispatcher):
             cfg.beta_per_km / 1000.0,
             cfg.horizon_steps,
             solver=cfg.solver,
+            method=cfg.method,
             time_budget_s=cfg.time_budget_s,
             label=label,
         )

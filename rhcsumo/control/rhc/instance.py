@@ -57,7 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rhcsumo.config.limits import MAX_LP_VARIABLES
+from rhcsumo.config.limits import MAX_FLOW_ARCS
 from rhcsumo.errors import InstanceError
 from rhcsumo.files import npz_shapes
 
@@ -171,10 +171,10 @@ def make_instance(
         )
     n = w.shape[1]
     rr = _array("r", r, 2)
-    if big_n * n * max(rr.shape[0], 1) > MAX_LP_VARIABLES:
+    if big_n * n > MAX_FLOW_ARCS:
         raise InstanceError(
-            f"N x n x T = {big_n:,} x {n:,} x {rr.shape[0]:,} order variables, more than the "
-            f"limit of {MAX_LP_VARIABLES:,}"
+            f"N x n = {big_n:,} x {n:,} taxi-region pairs, more than the limit of "
+            f"{MAX_FLOW_ARCS:,}"
         )
     if rr.shape[0] < 1:
         raise InstanceError("r must have at least one step (shape (T, n) with T >= 1)")
@@ -261,11 +261,11 @@ def load_instance(path: str | Path) -> Instance:
         except ValueError as exc:
             raise InstanceError(f"{path}: {exc}") from None
         sizes = {name: shape for name, (shape, _) in shapes.items()}
-        W, r = sizes.get("W", ()), sizes.get("r", ())
-        if len(W) == 3 and len(r) == 2 and math.prod(W[:2]) * max(r[0], 1) > MAX_LP_VARIABLES:
+        W = sizes.get("W", ())
+        if len(W) == 3 and math.prod(W[:2]) > MAX_FLOW_ARCS:
             raise InstanceError(
-                f"{path}: N x n x T = {W[0]:,} x {W[1]:,} x {r[0]:,} order variables, more "
-                f"than the limit of {MAX_LP_VARIABLES:,}"
+                f"{path}: N x n = {W[0]:,} x {W[1]:,} taxi-region pairs, more than the limit "
+                f"of {MAX_FLOW_ARCS:,}"
             )
     try:
         with np.load(path, allow_pickle=False) as data:

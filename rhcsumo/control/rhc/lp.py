@@ -15,6 +15,7 @@ from pathlib import Path
 import cvxpy as cp
 import numpy as np
 
+from rhcsumo.config.limits import MAX_LP_VARIABLES
 from rhcsumo.control.rhc.instance import Instance, evaluate, round_rows
 from rhcsumo.errors import InfeasibleError, SolveError, SolverLimitError
 
@@ -77,6 +78,11 @@ class DispatchLP:
 
     def __init__(self, capacity: int, n: int, T: int, solver: str = "clarabel") -> None:
         _check_solver(solver)
+        if capacity * n * T > MAX_LP_VARIABLES:
+            raise SolveError(
+                f"N x n x T = {capacity:,} x {n:,} x {T:,} order variables, more than the "
+                f"exact LP's limit of {MAX_LP_VARIABLES:,}; use the scalable method"
+            )
         self.capacity, self.n, self.T, self.solver = capacity, n, T, solver
         if solver == "highs":
             _swallow_highs_banner()

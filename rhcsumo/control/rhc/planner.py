@@ -22,11 +22,13 @@ import numpy as np
 from rhcsumo.control.rhc.bookkeeping import ForecastDemand, expected_positions, mobility_steps
 from rhcsumo.control.rhc.instance import make_instance, mismatch, plan_distances
 from rhcsumo.control.rhc.lp import Optimizer
+from rhcsumo.control.rhc.scalable import ScalableOptimizer
 from rhcsumo.errors import InfeasibleError, InstanceError, SolveError, SolverLimitError
 
 log = logging.getLogger(__name__)
 _EPS = 1e-6
 
+METHODS = ("exact", "scalable")
 KINDS = ("rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust")
 OUTCOMES = ("solved", "failed", "failed_infeasible", "failed_numerical", "slow", "skipped")
 
@@ -61,7 +63,9 @@ class RhcPlanner:
     ``kind`` is one of :data:`KINDS`: ``rhc-no-realtime`` plans on the positions its previous
     plan predicted (X_i^1 C^1 W_i, from ``start_xy`` at the start), ``rhc-robust`` on the
     forecast's interval, and ``C`` is the mobility the LP uses (the forecast's, or the day's
-    true matrices for ``rhc-oracle``). ``alpha`` and ``beta`` are in the plant's unit."""
+    true matrices for ``rhc-oracle``). ``method`` is ``exact`` (the paper's LP, rounded) or
+    ``scalable`` (:mod:`rhcsumo.control.rhc.scalable`). ``alpha`` and ``beta`` are in the
+    plant's unit."""
 
     def __init__(
         self,
@@ -76,6 +80,7 @@ class RhcPlanner:
         beta: float,
         horizon_steps: int,
         solver: str = "clarabel",
+        method: str = "exact",
         time_budget_s: float | None = None,
         label: str = "rhc",
         unit: str = "km",
@@ -84,6 +89,8 @@ class RhcPlanner:
     ) -> None:
         if kind not in KINDS:
             raise ValueError(f"unknown RHC kind {kind!r}; choose one of {', '.join(KINDS)}")
+        if method not in METHODS:
+            raise ValueError(f"unknown RHC method {method!r}; choose one of {', '.join(METHODS)}")
         forecast.check_period(period_s)
         self.kind, self.forecast, self.C = kind, forecast, np.asarray(C, dtype=float)
         self.period_s = float(period_s)
@@ -110,7 +117,8 @@ class RhcPlanner:
                 raw_unit,
                 name,
             )
-        self.optimizer = Optimizer(solver)
+        self.method = method
+        self.optimizer = ScalableOptimizer() if method == "scalable" else Optimizer(solver)
         self.demand = ForecastDemand(forecast, period_s)
         self.planned_supply: np.ndarray | None = None  # per region, of the last step
         self.rows: list[dict[str, Any]] = []
