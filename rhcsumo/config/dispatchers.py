@@ -68,6 +68,8 @@ class SumoGreedyDispatcherConfig(_Strict):
 
 
 RHC_KINDS = ("rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust")
+# the dispatchers that plan every t2 on the forecast (t2 must divide its slot t1)
+PLANNING_KINDS = (*RHC_KINDS, "mcf")
 
 
 class RhcDispatcherConfig(_Strict):
@@ -105,6 +107,20 @@ class RhcDispatcherConfig(_Strict):
     # a SUMO run refuses them
     alpha_deg: float | None = Field(None, gt=0, le=10, exclude_if=lambda v: v is None)
     beta_per_deg: float | None = Field(None, ge=0, le=1e8, exclude_if=lambda v: v is None)
+
+
+class McfDispatcherConfig(_Strict):
+    """``mcf``: min-cost-flow rebalancing toward the forecast demand (Pavone et al. 2012; MATSim
+    DRT's MinCostFlowRebalancing). Every ``dispatch.period_s`` the vacant taxis are split over
+    the regions in proportion to the forecast requests of the coming period (the RHC's r^1) and
+    an integral min-cost flow moves the surplus to the deficits at the least distance, on region
+    pairs at most ``max_move_m`` apart (default: any). Matching as ``rhc``
+    (:mod:`rhcsumo.control.rebalancing`)."""
+
+    kind: Literal["mcf"]
+    name: str | None = Field(None, pattern=_NAME, max_length=100)
+    max_move_m: float | None = Field(None, gt=0, le=1_000_000)
+    match_across_regions: bool = True
 
 
 class HistoricalDispatcherConfig(_Strict):
@@ -200,6 +216,7 @@ AnyDispatcherConfig = (
     | CruiseDispatcherConfig
     | SumoGreedyDispatcherConfig
     | RhcDispatcherConfig
+    | McfDispatcherConfig
     | HistoricalDispatcherConfig
     | CustomDispatcherConfig
 )

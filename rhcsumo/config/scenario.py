@@ -15,7 +15,7 @@ from pydantic import (
 
 from rhcsumo.config.base import _Strict
 from rhcsumo.config.dispatchers import (
-    RHC_KINDS,
+    PLANNING_KINDS,
     DispatcherConfig,
     check_unique_labels,
     dispatcher_label,
@@ -171,7 +171,7 @@ class Scenario(HistoryScenario):
 
     def _rhc_t1(self) -> tuple[int, str] | None:
         """t1 and its description when an RHC dispatcher runs (it splits t1 into whole t2)."""
-        if not any(d.kind in RHC_KINDS for d in self.dispatchers):
+        if not any(d.kind in PLANNING_KINDS for d in self.dispatchers):
             return None
         if self.demand.kind == "poisson":
             return 3600, "an hour (3600 s, t1 of Poisson demand)"
@@ -235,7 +235,7 @@ class Scenario(HistoryScenario):
         period = self.dispatch.period_s
         if period == int(period) and t1 % int(period) == 0:
             return
-        rhc = [dispatcher_label(d) for d in self.dispatchers if d.kind in RHC_KINDS]
+        rhc = [dispatcher_label(d) for d in self.dispatchers if d.kind in PLANNING_KINDS]
         raise ValueError(
             f"dispatch.period_s ({period:g} s, t2) must divide {what} for the RHC "
             f"dispatcher(s) {', '.join(rhc)}; choose for example {self._t2_choices(period)}"

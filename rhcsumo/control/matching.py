@@ -51,3 +51,34 @@ def _greedy_nearest(dist: np.ndarray, reach_m: float) -> list[tuple[int, int]]:
         free[t] = False
         pairs.append((r, t))
     return pairs
+
+
+def in_region_first(
+    request_xy: np.ndarray,
+    request_region: np.ndarray,
+    taxi_xy: np.ndarray,
+    taxi_region: np.ndarray,
+    across: bool = True,
+) -> list[tuple[int, int]]:
+    """The RHC's matching: each request, oldest first, takes the nearest free taxi of its own
+    region (L1 distance, the LP's); the requests left then take the nearest free taxi anywhere
+    (straight line) if ``across``. Returns ``(request_index, taxi_index)`` pairs."""
+    request_xy = np.asarray(request_xy, dtype=float).reshape(-1, 2)
+    taxi_xy = np.asarray(taxi_xy, dtype=float).reshape(-1, 2)
+    free = np.ones(taxi_xy.shape[0], dtype=bool)
+    pairs: list[tuple[int, int]] = []
+    left: list[int] = []
+    for r in range(request_xy.shape[0]):
+        candidates = np.flatnonzero(free & (taxi_region == request_region[r]))
+        if candidates.size == 0:
+            left.append(r)
+            continue
+        d = np.abs(taxi_xy[candidates] - request_xy[r]).sum(axis=1)
+        t = int(candidates[int(np.argmin(d))])
+        free[t] = False
+        pairs.append((r, t))
+    if left and across and free.any():
+        rest = np.flatnonzero(free)
+        for r, t in nearest_vacant(request_xy[left], taxi_xy[rest]):
+            pairs.append((left[r], int(rest[t])))
+    return pairs

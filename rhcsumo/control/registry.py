@@ -30,6 +30,7 @@ BUILTIN: dict[str, str] = {
     "rhc-no-realtime": _RHC,
     "rhc-oracle": _RHC,
     "rhc-robust": _RHC,
+    "mcf": "rhcsumo.control.rebalancing:McfDispatcher",
 }
 WITHOUT_SIMULATION = ("historical",)
 

@@ -38,7 +38,7 @@ from rhcsumo.control.dispatcher import (
     Reposition,
     vacant_taxis,
 )
-from rhcsumo.control.matching import nearest_vacant
+from rhcsumo.control.matching import in_region_first
 from rhcsumo.control.rhc.bookkeeping import draw_stations
 from rhcsumo.control.rhc.planner import RhcPlanner
 from rhcsumo.sim.states import TaxiState
@@ -137,29 +137,22 @@ class RhcDispatcher(BaseDispatcher):
         open_requests: list[OpenRequest],
         repositioned: set[str],
     ) -> list[Assignment]:
-        """In-region nearest vacant taxi, oldest request first; then across regions if allowed."""
+        """In-region nearest vacant taxi, oldest request first; then across regions if allowed
+        (:func:`~rhcsumo.control.matching.in_region_first`)."""
         vacant = vacant_taxis(fleet, repositioned)
         if not open_requests or vacant.size == 0:
             return []
         xy = fleet.xy[vacant]
-        region = self.context.partition.region_of(xy)
-        free = np.ones(vacant.size, dtype=bool)
-        pairs: list[Assignment] = []
-        left: list[OpenRequest] = []
-        for req in open_requests:
-            candidates = np.flatnonzero(free & (region == req.region))
-            if candidates.size == 0:
-                left.append(req)
-                continue
-            d = np.abs(xy[candidates] - np.asarray(req.xy)).sum(axis=1)
-            t = candidates[int(np.argmin(d))]
-            free[t] = False
-            pairs.append(Assignment(fleet.ids[vacant[t]], req.reservation_id))
-        if left and self.cfg.match_across_regions and free.any():
-            rest = np.flatnonzero(free)
-            for r, t in nearest_vacant(np.array([q.xy for q in left]), xy[rest]):
-                pairs.append(Assignment(fleet.ids[vacant[rest[t]]], left[r].reservation_id))
-        return pairs
+        pairs = in_region_first(
+            np.array([q.xy for q in open_requests]),
+            np.array([q.region for q in open_requests]),
+            xy,
+            self.context.partition.region_of(xy),
+            self.cfg.match_across_regions,
+        )
+        return [
+            Assignment(fleet.ids[vacant[t]], open_requests[r].reservation_id) for r, t in pairs
+        ]
 
     # ------------------------------------------------------------------ outputs
     def tables(self) -> dict[str, pd.DataFrame]:

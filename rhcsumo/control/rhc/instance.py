@@ -319,7 +319,8 @@ def plan_distances(instance: Instance, X: np.ndarray) -> np.ndarray:
     d = np.empty(X.shape[:2])
     d[0] = np.abs(instance.P0 - target[0]).sum(axis=1)
     for k in range(1, instance.T):
-        expected = np.einsum("ij,jl,ilc->ic", X[k - 1], instance.C[k - 1], instance.W)
+        # X^{k-1}_i C^{k-1} first: the three-operand einsum is O(N n^2) per coordinate
+        expected = np.einsum("il,ilc->ic", X[k - 1] @ instance.C[k - 1], instance.W)
         d[k] = np.abs(expected - target[k]).sum(axis=1)
     return d
 

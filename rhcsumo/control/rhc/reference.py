@@ -5,7 +5,8 @@ A plain cvxpy statement of the paper's problem (no layout for speed), solved by 
 - :func:`integer_optimum`: X^1 binary (one region per taxi), X^2..X^T relaxed as in the paper:
   the best integral orders any method could send under the paper's model (a MILP).
 - :func:`best_continuation`: X^1 fixed to given orders, X^2..X^T optimal: the paper's value of
-  those orders, so that orders from different methods compare on one objective.
+  those orders, so that orders from different methods compare on one objective (orders that
+  break alpha^1, as rounded ones may, are scored all the same).
 - :func:`brute_force_step_one`: every assignment of a T = 1 instance, for tests.
 
 Sizes: the MILP is solved in seconds up to about N = 100, n = 16 and slows steeply after.
@@ -53,7 +54,8 @@ def _paper_problem(
             fy = cp.sum(cp.multiply(Wy, moved), axis=1)
         ex, ey, d = cp.Variable(N), cp.Variable(N), cp.Variable(N)
         cons += [ex >= fx - px, ex >= px - fx, ey >= fy - py, ey >= py - fy, d == ex + ey]
-        cons.append(d <= instance.alpha[k])
+        if k > 0 or X1 is None:  # given orders are scored as they are, alpha or not
+            cons.append(d <= instance.alpha[k])
         share = cp.sum(x, axis=0) / N
         t = cp.Variable(n)
         cons += [t >= share - lo[k], t >= hi[k] - share]
