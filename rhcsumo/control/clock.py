@@ -30,6 +30,11 @@ class Ticks:
     plan: bool
     progress: bool
 
+    @property
+    def any(self) -> bool:
+        """Whether anything happens at this step (then the loop reads every taxi)."""
+        return self.slot is not None or self.match or self.plan or self.progress
+
 
 class Clock:
     """Which ticks fall on each simulation step of a run from ``begin_s`` to ``end_s``."""

@@ -102,9 +102,11 @@ class Controller:
                 pending = self._add_due_requests(pending, now)
                 sim.step()
                 now = sim.time_s
-                fleet = sim.snapshot()
-                rec.observe(fleet)
                 ticks = clock.ticks(now)
+                # every taxi is read at a tick; between ticks only those with news (the
+                # adapter's docstring): the cost of a step follows the events, not the fleet
+                fleet = sim.snapshot(full=ticks.any)
+                rec.observe(fleet)
                 # Pickups and drop-offs change a taxi's state in the same step, so polling the
                 # reservations only then (and before matching) loses no event time.
                 if ticks.match or rec.state_changed(fleet):

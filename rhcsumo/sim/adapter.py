@@ -1,8 +1,12 @@
 """The simulator adapter: the only module that talks to SUMO (libsumo, or traci for sumo-gui).
 
-Nothing from libsumo crosses this module: callers get numpy arrays and dataclasses. Taxis are
-subscribed once (odometer, position, edge, speed) and read from the subscription cache each
-step; their fleet states come from four ``getTaxiFleet`` calls per step.
+Nothing from libsumo crosses this module: callers get numpy arrays and dataclasses. The
+taxis' fleet states come from ``getTaxiFleet`` every step; their odometer, position, edge and
+speed are read only when the loop asks for all of them (a matching, slot or progress tick) and,
+in the steps between, for the taxis whose state changed or that started a stop (a pickup, a
+drop-off, the end of a reposition). A taxi not read keeps its last values, so the distance it
+drove is charged at the next read, to the state it had throughout. Subscriptions would be
+simpler but cost SUMO 34 ms a step with 3,000 taxis (0.6 ms without; see docs/scale.md).
 
 libsumo allows one simulation per process, so a process holds at most one open adapter.
 """
@@ -38,11 +42,14 @@ class SumoAdapter:
         self.taxi_ids = tuple(taxi_ids)
         self._index = {taxi: i for i, taxi in enumerate(self.taxi_ids)}
         self._api: ModuleType | None = None
-        self._subscribed: set[str] = set()
         self._teleports = 0
         self._last_edge = [""] * len(taxi_ids)
         self._last_xy = np.full((len(taxi_ids), 2), np.nan)
         self._last_odometer = np.zeros(len(taxi_ids))
+        self._last_speed = np.zeros(len(taxi_ids))
+        self._last_state = np.full(len(taxi_ids), TaxiState.NOT_INSERTED, dtype=np.int8)
+        self._stopping: list[str] = []  # the taxis that started a stop in the last step
+        self.reads = 0  # taxis read so far (odometer, position, edge, speed), for benchmarks
         # SUMO's odometer starts again at 0 when a removed taxi is inserted again
         self._odometer_offset = np.zeros(len(taxi_ids))
         self._insertions = 0
@@ -67,10 +74,6 @@ class SumoAdapter:
         except Exception as exc:
             raise SimulationError(f"SUMO did not start: {exc}") from None
         self._api = api
-        from libsumo import constants as tc
-
-        self._vars = (tc.VAR_DISTANCE, tc.VAR_POSITION, tc.VAR_ROAD_ID, tc.VAR_SPEED)
-        self._tc = tc
 
     def close(self) -> None:
         if self._api is not None:
@@ -99,16 +102,13 @@ class SumoAdapter:
         return float(self.api.simulation.getTime())
 
     def step(self) -> None:
-        """Advance one SUMO step; subscribe newly inserted taxis; count teleports."""
+        """Advance one SUMO step; note the taxis that started a stop; count teleports."""
         api = self.api
         try:
             api.simulationStep()
         except Exception as exc:
             raise SimulationError(f"SUMO failed at t={self._safe_time()}: {exc}") from None
-        for vid in api.simulation.getDepartedIDList():
-            if vid in self._index and vid not in self._subscribed:
-                api.vehicle.subscribe(vid, self._vars)
-                self._subscribed.add(vid)
+        self._stopping = list(api.simulation.getStopStartingVehiclesIDList())
         self._teleports += api.simulation.getStartingTeleportNumber()
 
     def _safe_time(self) -> str:
@@ -126,47 +126,62 @@ class SumoAdapter:
         return int(self.api.vehicle.getIDCount())
 
     # ------------------------------------------------------------------ observation
-    def snapshot(self) -> FleetSnapshot:
-        api, tc = self.api, self._tc
-        n = len(self.taxi_ids)
-        state = np.full(n, TaxiState.NOT_INSERTED, dtype=np.int8)
+    def snapshot(self, full: bool = True) -> FleetSnapshot:
+        """The fleet now: every taxi's state; the odometer, position, edge and speed of every
+        taxi if ``full``, else of the taxis whose state changed or that started a stop since the
+        last snapshot (the others keep their last values)."""
+        api = self.api
+        index = self._index
+        state = np.full(len(self.taxi_ids), TaxiState.NOT_INSERTED, dtype=np.int8)
         for code in (
             TaxiState.VACANT,
             TaxiState.TO_PICKUP,
             TaxiState.OCCUPIED,
             TaxiState.OCCUPIED_AND_PICKUP,
         ):
-            for vid in api.vehicle.getTaxiFleet(int(code)):
-                i = self._index.get(vid)
+            members = [index[v] for v in api.vehicle.getTaxiFleet(int(code)) if v in index]
+            state[members] = code
+        if full:
+            read = np.flatnonzero(state != TaxiState.NOT_INSERTED)
+        else:
+            changed = state != self._last_state
+            for vid in self._stopping:
+                i = index.get(vid)
                 if i is not None:
-                    state[i] = code
-        # A taxi that SUMO is teleporting is off the network and has no subscription results
-        # this step: it keeps its last position and odometer (it drives no metre meanwhile).
+                    changed[i] = True
+            read = np.flatnonzero(changed & (state != TaxiState.NOT_INSERTED))
+        self._read(read)
+        self._last_state = state
         xy = self._last_xy.copy()
-        odometer = self._last_odometer.copy()
-        speed = np.zeros(n)
-        results = api.vehicle.getAllSubscriptionResults()
-        for vid, values in results.items():
-            i = self._index.get(vid)
-            if i is None:
-                continue
-            xy[i] = values[tc.VAR_POSITION]
-            odometer[i] = self._odometer_offset[i] + values[tc.VAR_DISTANCE]
-            speed[i] = values[tc.VAR_SPEED]
-            road = values[tc.VAR_ROAD_ID]
-            if road:
-                self._last_edge[i] = road
         xy[state == TaxiState.NOT_INSERTED] = np.nan
-        self._last_xy, self._last_odometer = xy, odometer
+        speed = self._last_speed.copy()
+        speed[state == TaxiState.NOT_INSERTED] = 0.0
         return FleetSnapshot(
             time_s=self.time_s,
             ids=self.taxi_ids,
             state=state,
             edge=tuple(self._last_edge),
             xy=xy,
-            odometer_m=odometer,
+            odometer_m=self._last_odometer.copy(),
             speed_mps=speed,
         )
+
+    def _read(self, taxis: np.ndarray) -> None:
+        """Read the odometer, position, edge and speed of ``taxis`` (indices) into the caches.
+        A taxi that SUMO is teleporting is on no edge: it keeps its last values (it drives no
+        metre meanwhile)."""
+        vehicle = self.api.vehicle
+        ids = self.taxi_ids
+        for i in taxis:
+            vid = ids[i]
+            road = vehicle.getRoadID(vid)
+            if not road:
+                continue
+            self._last_edge[i] = road
+            self._last_xy[i] = vehicle.getPosition(vid)
+            self._last_odometer[i] = self._odometer_offset[i] + vehicle.getDistance(vid)
+            self._last_speed[i] = vehicle.getSpeed(vid)
+        self.reads += len(taxis)
 
     def reservations(self, states: ReservationState | int = 0) -> list[Reservation]:
         """Open reservations; ``states`` filters by ReservationState flags (0 = all)."""
@@ -241,13 +256,11 @@ class SumoAdapter:
         """Take a taxi out of the simulation (it leaves service); False if SUMO refuses."""
         i = self._index[taxi]
         try:
-            if taxi in self._subscribed:  # a subscription of a removed vehicle fails the step
-                self.api.vehicle.unsubscribe(taxi)
+            self._read(np.array([i]))  # its last metres, before SUMO forgets its odometer
             self.api.vehicle.remove(taxi)
         except Exception as exc:
             log.warning("removing %s refused: %s", taxi, exc)
             return False
-        self._subscribed.discard(taxi)
         self._odometer_offset[i] = self._last_odometer[i]
         return True
 

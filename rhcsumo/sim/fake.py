@@ -153,7 +153,7 @@ class FakeSimulator:
             self._wait_until[i] = now + self.dropoff_duration_s
 
     # ------------------------------------------------------------------ observation
-    def snapshot(self) -> FleetSnapshot:
+    def snapshot(self, full: bool = True) -> FleetSnapshot:
         xy = self._xy.copy()
         xy[self._state == TaxiState.NOT_INSERTED] = np.nan
         return FleetSnapshot(
