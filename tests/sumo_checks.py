@@ -129,3 +129,16 @@ def sumo_error_experiment(scenario_path: Path, run_dir: Path, fail_at_s: float) 
     scenario = load_scenario(scenario_path)
     label = scenario.dispatchers[0].name or scenario.dispatchers[0].kind
     return run_dispatcher(scenario, label, scenario.network.path, run_dir)
+
+
+def grid_run(scenario_path: Path, run_dir: Path, label: str, read_every_step: bool) -> None:
+    """A grid run of dispatcher ``label``; with ``read_every_step`` the adapter reads every taxi
+    at every step (the polling the event-driven harness replaced), for comparison."""
+    from rhcsumo.config.loading import load_scenario
+    from rhcsumo.experiment.run import run_dispatcher
+
+    if read_every_step:
+        original = SumoAdapter.snapshot
+        SumoAdapter.snapshot = lambda self, full=True: original(self, True)  # this process only
+    scenario = load_scenario(scenario_path)
+    run_dispatcher(scenario, label, scenario.network.path, run_dir)

@@ -3,6 +3,8 @@ were sent, kilometres go to the right state, refusals and abandonment are counte
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -304,3 +306,37 @@ def test_the_tick_at_the_windows_end_belongs_to_no_slot():
     assert steps.loc[570.0, "slot"] == 1 and steps.loc[570.0, "since_plan_s"] == 270.0
     assert steps.loc[600.0, "slot"] == -1  # [300, 600) is the last slot
     assert tables["slots"]["slot"].max() == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label", ["cruise", "rhc"])
+def test_reading_taxis_only_at_events_loses_no_metre(tmp_path: Path, label: str):
+    """The harness reads a taxi's odometer only at ticks and when its state changes or it
+    starts a stop: its kilometres by state, requests and ticks are those of reading every taxi
+    at every step (cruise: taxis always driving; rhc: repositioning)."""
+    from tests.conftest import GRID_RHC, in_fresh_process, write_scenario
+    from tests.sumo_checks import grid_run
+
+    text = GRID_RHC.replace(
+        "dispatchers: [{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
+        "dispatchers: [{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}, {kind: cruise}]",
+    )
+    scenario = write_scenario(tmp_path, text)
+    for mode in ("events", "polling"):
+        in_fresh_process(grid_run, scenario, tmp_path / mode, label, mode == "polling")
+    events, polling = tmp_path / "events", tmp_path / "polling"
+    taxis = pd.read_parquet(events / "taxis.parquet")
+    reference = pd.read_parquet(polling / "taxis.parquet")
+    for column in ("vacant_km", "to_pickup_km", "occupied_km"):
+        assert np.allclose(taxis[column], reference[column], rtol=0, atol=1e-9), column
+    assert taxis["idle_km"].sum() > 1.0
+    for table in ("requests", "slots"):
+        assert pd.read_parquet(events / f"{table}.parquet").equals(
+            pd.read_parquet(polling / f"{table}.parquet")
+        ), table
+    steps = pd.read_parquet(events / "steps.parquet")
+    steps_reference = pd.read_parquet(polling / "steps.parquet")
+    assert np.allclose(steps["idle_km_total"], steps_reference["idle_km_total"], atol=1e-9)
+    orders = pd.read_parquet(events / "repositions.parquet")
+    orders_reference = pd.read_parquet(polling / "repositions.parquet")
+    assert orders["outcome"].tolist() == orders_reference["outcome"].tolist()

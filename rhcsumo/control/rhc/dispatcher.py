@@ -150,9 +150,7 @@ class RhcDispatcher(BaseDispatcher):
             self.context.partition.region_of(xy),
             self.cfg.match_across_regions,
         )
-        return [
-            Assignment(fleet.ids[vacant[t]], open_requests[r].reservation_id) for r, t in pairs
-        ]
+        return [Assignment(fleet.ids[vacant[t]], open_requests[r].reservation_id) for r, t in pairs]
 
     # ------------------------------------------------------------------ outputs
     def tables(self) -> dict[str, pd.DataFrame]:

@@ -173,8 +173,7 @@ def make_instance(
     rr = _array("r", r, 2)
     if big_n * n > MAX_FLOW_ARCS:
         raise InstanceError(
-            f"N x n = {big_n:,} x {n:,} taxi-region pairs, more than the limit of "
-            f"{MAX_FLOW_ARCS:,}"
+            f"N x n = {big_n:,} x {n:,} taxi-region pairs, more than the limit of {MAX_FLOW_ARCS:,}"
         )
     if rr.shape[0] < 1:
         raise InstanceError("r must have at least one step (shape (T, n) with T >= 1)")
