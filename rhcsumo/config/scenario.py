@@ -116,6 +116,11 @@ class Scenario(HistoryScenario):
             )
         if any(d.kind == "historical" for d in self.dispatchers) and self.demand.kind != "trace":
             raise ValueError("the historical dispatcher needs demand.kind 'trace'")
+        if any(d.kind == "historical" for d in self.dispatchers) and self.demand.scale != 1.0:
+            raise ValueError(
+                f"the historical dispatcher shows the traces as they are; demand.scale must be 1 "
+                f"with it (got {self.demand.scale:g})"
+            )
         if self.fleet.placement == "trace" and self.demand.kind != "trace":
             raise ValueError("fleet.placement 'trace' needs demand.kind 'trace'")
         check_unique_labels(self.dispatchers)

@@ -254,13 +254,15 @@ class FleetConfig(_Strict):
 
 
 class PoissonDemandConfig(_Strict):
-    """Synthetic Poisson requests: a rate per region per hour and a destination rule."""
+    """Synthetic Poisson requests: a rate per region per hour and a destination rule.
+    ``scale`` multiplies the rates (and the forecast made from them)."""
 
     kind: Literal["poisson"] = "poisson"
     rate_per_region_per_hour: float | list[Annotated[float, Field(ge=0, le=MAX_RATE)]] = Field(...)
     destination: Literal["uniform", "same-region", "other-region"] = "uniform"
     min_trip_distance_m: float = Field(300.0, ge=0, le=100_000)
     max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
+    scale: float = Field(1.0, gt=0, le=100)
 
     @model_validator(mode="after")
     def _rate_non_negative(self) -> PoissonDemandConfig:
@@ -275,30 +277,40 @@ class PoissonDemandConfig(_Strict):
         return self
 
     def rates(self, n_regions: int) -> list[float]:
+        """Requests per hour in each region, times ``scale``."""
         rate = self.rate_per_region_per_hour
-        return [float(rate)] * n_regions if isinstance(rate, float) else list(rate)
+        rates = [float(rate)] * n_regions if isinstance(rate, float) else list(rate)
+        return [r * self.scale for r in rates]
 
 
 class TraceDemandConfig(_Strict):
     """Requests replayed from the traces (``history``) on a local ``date``: every pickup in the
     network's area becomes a request at its trace time. The simulation clock is seconds since
     that day's local midnight. Without the traces, ``fallback: model`` draws requests from the
-    learned model (``history.model``) instead; ``fallback: error`` stops."""
+    learned model (``history.model``) instead; ``fallback: error`` stops.
+
+    ``scale`` multiplies the demand, for a city busier than the traces: each trip becomes
+    floor(scale) requests and one more with probability frac(scale) (seeded; below 1 a trip is
+    kept with probability ``scale``), at the same time and place; model demand and the RHC's
+    forecast are multiplied alike."""
 
     kind: Literal["trace"]
     date: LocalDate
     fallback: Literal["model", "error"] = "model"
     max_snap_m: float = Field(150.0, gt=0, le=5000)
     max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
+    scale: float = Field(1.0, gt=0, le=100)
 
 
 class ModelDemandConfig(_Strict):
     """Poisson requests from the learned model (``history.model``): r_hat per region and slot of
-    the day type of ``date``, destinations from C_hat. The clock is seconds since local midnight."""
+    the day type of ``date``, destinations from C_hat. The clock is seconds since local midnight.
+    ``scale`` multiplies the rates, and the RHC's forecast alike."""
 
     kind: Literal["model"]
     date: LocalDate
     max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
+    scale: float = Field(1.0, gt=0, le=100)
 
 
 def _demand_kind(value: Any) -> str | None:

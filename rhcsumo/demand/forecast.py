@@ -73,17 +73,18 @@ def poisson_forecast(
     )
 
 
-def model_forecast(model: Any, date: str) -> Forecast:
-    """The RHC's demand knowledge from a learned model, for the day type of ``date``."""
+def model_forecast(model: Any, date: str, scale: float = 1.0) -> Forecast:
+    """The RHC's demand knowledge from a learned model, for the day type of ``date``; requests
+    (and their interval) times ``scale`` (``demand.scale``)."""
     from rhcsumo.demand.replay import local_midnight
 
     t = model.day_type(local_midnight(date) + 12 * 3600)
     if np.isnan(model.r_mean[t]).all():
         raise ConfigError(f"the demand model has no {('weekday', 'weekend')[t]} data for {date}")
     return Forecast(
-        r_hat=np.nan_to_num(model.r_mean[t]),
-        r_lo=np.nan_to_num(model.r_lo[t]),
-        r_hi=np.nan_to_num(model.r_hi[t]),
+        r_hat=np.nan_to_num(model.r_mean[t]) * scale,
+        r_lo=np.nan_to_num(model.r_lo[t]) * scale,
+        r_hi=np.nan_to_num(model.r_hi[t]) * scale,
         pd=np.nan_to_num(model.pd[t]),
         C=model.C[t],
         slot_s=model.slot_s,

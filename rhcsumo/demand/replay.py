@@ -190,10 +190,12 @@ def model_requests(
     date: str,
     begin_s: float,
     end_s: float,
+    scale: float = 1.0,
 ) -> TraceWindow:
-    """Poisson requests of the window from the learned model (see the module docstring)."""
+    """Poisson requests of the window from the learned model (see the module docstring), at
+    ``scale`` times its rates."""
     day_type = model.day_type(local_midnight(date) + 12 * 3600)
-    rates = model.r_mean[day_type]
+    rates = model.r_mean[day_type] * scale
     if np.isnan(rates).all():
         kind = ("weekday", "weekend")[day_type]
         raise ModelError(
@@ -253,3 +255,14 @@ def model_requests(
     counts: dict[str, Any] = {"requests": len(frame), "same_edge_dropped": int((~distinct).sum())}
     warn_if_no_requests(frame, begin_s, end_s, f"the learned model on {date}")
     return TraceWindow(frame, counts)
+
+
+def scale_requests(requests: pd.DataFrame, scale: float, rng: np.random.Generator) -> pd.DataFrame:
+    """``scale`` times the requests: each becomes floor(scale) copies and one more with
+    probability frac(scale), at its time and place (below 1: kept with probability ``scale``).
+    The copies follow their original; the order by time is kept."""
+    if scale == 1.0:
+        return requests
+    whole, part = divmod(float(scale), 1.0)
+    copies = np.full(len(requests), int(whole)) + (rng.uniform(size=len(requests)) < part)
+    return requests.loc[requests.index.repeat(copies)].reset_index(drop=True)

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from rhcsumo.config.dispatchers import RHC_KINDS, dispatcher_label
+from rhcsumo.config.limits import MAX_REQUESTS
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.demand.forecast import model_forecast, poisson_forecast, true_mobility
 from rhcsumo.demand.synthetic import initial_taxi_edges, poisson_requests
@@ -34,6 +35,7 @@ log = logging.getLogger("rhcsumo")
 # Named seed streams so that demand and fleet placement never share random numbers.
 SEED_STREAM_DEMAND = 1
 SEED_STREAM_FLEET = 2
+SEED_STREAM_SCALE = 3  # which trips demand.scale copies
 
 
 @dataclass(frozen=True)
@@ -145,12 +147,12 @@ def load_checked_model(regions_scenario: Scenario, lonlat: Any) -> Any:
     return model
 
 
-def measuring_forecast(load_model: Any, date: Any, period_s: float) -> Any:
+def measuring_forecast(load_model: Any, date: Any, period_s: float, scale: float = 1.0) -> Any:
     """The forecast a dispatcher without one is measured against (the plan's mismatch, the
     RHC's r^1), or None, with one log line, when the model cannot be had: a run never fails
     for a measurement."""
     try:
-        forecast = model_forecast(load_model(), date)
+        forecast = model_forecast(load_model(), date, scale)
         forecast.check_period(period_s)
     except (RhcsumoError, ValueError, OSError) as exc:
         log.info("no forecast r^1 for the plan's mismatch: %s", exc)
@@ -232,6 +234,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         check_window_covered,
         clock_text,
         model_requests,
+        scale_requests,
         trace_requests,
     )
     from rhcsumo.demand.traces import load_traces
@@ -271,6 +274,19 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         window = trace_requests(
             trips, geo, edge_region, demand.date, sim.begin_s, sim.end_s, demand.max_snap_m
         )
+        if demand.scale != 1.0:
+            scaled = scale_requests(
+                window.requests, demand.scale, np.random.default_rng([sim.seed, SEED_STREAM_SCALE])
+            )
+            if len(scaled) > MAX_REQUESTS:
+                raise ConfigError(
+                    f"demand.scale {demand.scale:g} makes {len(scaled):,} requests of the "
+                    f"window's {len(window.requests):,} trips, more than the limit of "
+                    f"{MAX_REQUESTS:,}; lower demand.scale or shorten the window"
+                )
+            window = dataclasses.replace(
+                window, requests=scaled, counts={**window.counts, "requests_scaled": len(scaled)}
+            )
         source = "trace"
     else:
         model_file = model_file_for_run(regions_scenario)
@@ -287,6 +303,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             demand.date,
             sim.begin_s,
             sim.end_s,
+            demand.scale,
         )
         source = "model"
     forecast, true_C = None, None
@@ -296,7 +313,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             model_file = model_file_for_run(regions_scenario)
             model = DemandModel.load(model_file)
             check_model_regions(model, lonlat, model_file)
-        forecast = model_forecast(model, demand.date)
+        forecast = model_forecast(model, demand.date, demand.scale)
         if "rhc-oracle" in kinds:
             if traces is None:
                 raise TracesMissingError(
@@ -312,6 +329,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             lambda: model if traces is None else load_checked_model(regions_scenario, lonlat),
             demand.date,
             scenario.dispatch.period_s,
+            demand.scale,
         )
     requests = window.requests
     outside = (requests["origin_region"] < 0).to_numpy()
