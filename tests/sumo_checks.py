@@ -142,3 +142,19 @@ def grid_run(scenario_path: Path, run_dir: Path, label: str, read_every_step: bo
         SumoAdapter.snapshot = lambda self, full=True: original(self, True)  # this process only
     scenario = load_scenario(scenario_path)
     run_dispatcher(scenario, label, scenario.network.path, run_dir)
+
+
+def meso_reposition_experiment(net: Path, folder: Path) -> dict[str, Any]:
+    """Under meso a reposition is refused (SUMO cannot resume an idle taxi there) and the
+    simulation goes on."""
+    routes = folder / "fleet.rou.xml"
+    write_fleet_routes(routes, ["a"], ["A0A1"], 0, 4, 10, 30)
+    command = sumo_command(net, [routes], 1, 0, 3600, 1.0, folder, [], model="meso")
+    with SumoAdapter(command, ["a"]) as sim:
+        for _ in range(5):
+            sim.step()
+        ok = sim.reposition("a", "D3D4", 50.0)
+        for _ in range(100):
+            sim.step()
+        snap = sim.snapshot()
+        return {"ok": ok, "state": int(snap.state[0]), "time": sim.time_s}

@@ -116,6 +116,13 @@ class Scenario(HistoryScenario):
             )
         if any(d.kind == "historical" for d in self.dispatchers) and self.demand.kind != "trace":
             raise ValueError("the historical dispatcher needs demand.kind 'trace'")
+        moving = [dispatcher_label(d) for d in self.dispatchers if d.kind in PLANNING_KINDS]
+        if self.simulation.model == "meso" and moving:
+            raise ValueError(
+                f"simulation.model meso cannot reposition idle taxis (SUMO 1.28 has no "
+                f"vehicle.resume in its mesoscopic model), which {', '.join(moving)} do; use "
+                "model micro for them, or meso with nearest, cruise or sumo-greedy"
+            )
         if any(d.kind == "historical" for d in self.dispatchers) and self.demand.scale != 1.0:
             raise ValueError(
                 f"the historical dispatcher shows the traces as they are; demand.scale must be 1 "

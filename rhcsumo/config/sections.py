@@ -38,6 +38,12 @@ class SimulationConfig(_Strict):
     log and tripinfo, the taxi dispatch algorithm) and options that make SUMO do something else
     (``--help``, ``--version``, a configuration file) are refused, and SUMO itself checks the
     others before any run starts. ``gui: true`` needs a display.
+
+    ``model`` is SUMO's traffic model: ``micro`` (car following on lanes, the default) or
+    ``meso`` (queues per edge segment, ``--mesosim``: several times faster at city scale, with
+    coarser travel times; docs/scale.md). Under ``meso`` SUMO 1.28 cannot send an idle taxi
+    anywhere (``vehicle.resume`` is not implemented there), so the dispatchers that reposition
+    (``rhc``, its variants and ``mcf``) are refused with it.
     """
 
     begin_s: float = Field(0.0, ge=0, le=MAX_SIMULATED_S)
@@ -48,6 +54,7 @@ class SimulationConfig(_Strict):
         default_factory=list, max_length=200
     )
     gui: bool = False
+    model: Literal["micro", "meso"] = "micro"
     progress_interval_s: float = Field(60.0, gt=0, le=MAX_SIMULATED_S)
 
     @model_validator(mode="after")

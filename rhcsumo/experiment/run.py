@@ -200,6 +200,7 @@ def _simulate(
         run_dir,
         [*getattr(dispatcher, "sumo_options", list)(), *sim_cfg.sumo_options],
         gui=sim_cfg.gui,
+        model=sim_cfg.model,
     )
     with SumoAdapter(run.command, inputs.taxi_ids) as sim:
         run.sim = sim

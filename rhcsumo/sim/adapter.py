@@ -49,6 +49,8 @@ class SumoAdapter:
         self._last_speed = np.zeros(len(taxi_ids))
         self._last_state = np.full(len(taxi_ids), TaxiState.NOT_INSERTED, dtype=np.int8)
         self._stopping: list[str] = []  # the taxis that started a stop in the last step
+        self._meso = "--mesosim" in command and command[command.index("--mesosim") + 1] == "true"
+        self._meso_refused = 0
         self.reads = 0  # taxis read so far (odometer, position, edge, speed), for benchmarks
         # SUMO's odometer starts again at 0 when a removed taxi is inserted again
         self._odometer_offset = np.zeros(len(taxi_ids))
@@ -236,6 +238,13 @@ class SumoAdapter:
         SUMO 1.28 recipe: resume the idle stop, drop any pending stop of an earlier reposition,
         change the target, and set a parking stop at the target.
         """
+        if self._meso:
+            # SUMO 1.28's meso has no vehicle.resume and reports no stop state, and replacing
+            # an idle taxi's stop crashes it: an idle taxi cannot be sent anywhere
+            if not self._meso_refused:
+                log.warning("the mesoscopic model cannot reposition idle taxis: orders refused")
+            self._meso_refused += 1
+            return False
         vehicle = self.api.vehicle
         try:
             if vehicle.isStopped(taxi):

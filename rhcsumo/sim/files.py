@@ -94,11 +94,13 @@ def sumo_command(
     run_dir: Path,
     extra_options: list[str],
     gui: bool = False,
+    model: str = "micro",
 ) -> list[str]:
     """The SUMO command line of a run (pure apart from locating the binary).
 
     Taxis are dispatched through the API (``traci`` dispatch algorithm) unless ``extra_options``
-    name another ``--device.taxi.dispatch-algorithm``.
+    name another ``--device.taxi.dispatch-algorithm``. ``model: meso`` runs SUMO's mesoscopic
+    model (``--mesosim``).
     """
     dispatch = ["--device.taxi.dispatch-algorithm", "traci"]
     if "--device.taxi.dispatch-algorithm" in extra_options:
@@ -130,6 +132,7 @@ def sumo_command(
         "false",
         "--duration-log.disable",
         "true",
+        *(["--mesosim", "true"] if model == "meso" else []),
         *extra_options,
     ]
 

@@ -38,6 +38,7 @@ SET_BY_RHCSUMO = {
     "--tripinfo-output": "the run folder", "--tripinfo-output.write-unfinished": "the run folder",
     "--log": "the run folder", "-l": "the run folder",
     "--device.taxi.dispatch-algorithm": "the dispatcher (SUMO's own: kind sumo-greedy)",
+    "--mesosim": "simulation.model",
 }  # fmt: skip
 # Options that make SUMO do something else than simulate the run.
 NOT_A_RUN = {

@@ -44,17 +44,18 @@ def test_the_forecast_is_multiplied_like_the_demand():
 
 
 def test_historical_refuses_a_scaled_demand(tmp_path):
-    from tests.conftest import run_cli, write_scenario
+    from tests.conftest import ROOT, run_cli, write_scenario
 
-    text = """
+    network = ROOT / "networks/sf-north/sf-north.net.xml.gz"
+    text = f"""
 name: t
-simulation: {begin_s: 61200, end_s: 62100}
-network: {path: %s}
-regions: {grid: [4, 4]}
-fleet: {size: 10}
-demand: {kind: trace, date: 2008-05-20, scale: 2}
-dispatchers: [{kind: historical}]
-""" % (__import__("tests.conftest", fromlist=["ROOT"]).ROOT / "networks/sf-north/sf-north.net.xml.gz")
+simulation: {{begin_s: 61200, end_s: 62100}}
+network: {{path: {network}}}
+regions: {{grid: [4, 4]}}
+fleet: {{size: 10}}
+demand: {{kind: trace, date: 2008-05-20, scale: 2}}
+dispatchers: [{{kind: historical}}]
+"""
     done = run_cli("validate", str(write_scenario(tmp_path, text)))
     assert done.returncode == 2
     assert "demand.scale must be 1" in done.stderr
