@@ -12,10 +12,12 @@ the model's without the traces) with a uniform fleet of each size, no background
 command, of the simulation loop alone (the last ``resources.parquet`` row: the loop's wall time
 from its start), per simulated second, per taxi and simulated second, and the peak memory.
 
-SUMO alone: the nearest run's SUMO command (its fleet, network and seed) stepped through libsumo
-with the same requests added as persons at their times and the same dispatches replayed at their
-times (the taxi of each ride from ``tripinfo.xml``): the simulation the harness drives, without
-the harness. ``loop / SUMO`` is the harness's factor over it. Prints Markdown; asserts nothing.
+SUMO alone, for every run: its SUMO command (fleet, network, seed) stepped through the adapter
+with the run's requests added at their times and its orders replayed at their times (each
+ride's taxi from ``tripinfo.xml``, each reposition from ``repositions.parquet``): the simulation
+the harness drove, without the harness (no snapshots, no dispatcher). ``loop / SUMO alone`` is
+the harness's own factor; ``loop / nearest's`` also holds the extra driving a dispatcher's
+orders cause. Prints Markdown; asserts nothing.
 """
 
 from __future__ import annotations
@@ -43,47 +45,52 @@ SUMO_ALONE = r"""
 import json, sys, time
 from pathlib import Path
 import pandas as pd
-import libsumo
+from rhcsumo.sim.adapter import SumoAdapter
 from rhcsumo.sim.files import parse_tripinfo
-from rhcsumo.sim.sumo_home import ensure_sumo_home
 
-run, scratch = sys.argv[1], sys.argv[2]
-ensure_sumo_home()
-command = json.load(open(f"{run}/manifest.json"))["sumo_command"]
+run, scratch = Path(sys.argv[1]), sys.argv[2]
+command = json.loads((run / "manifest.json").read_text())["sumo_command"]
 outputs = {"--tripinfo-output": "tripinfo.xml", "--log": "sumo.log"}
 for option, name in outputs.items():
     command[command.index(option) + 1] = f"{scratch}/{name}"
-requests = pd.read_parquet(f"{run}/requests.parquet").sort_values("time_s", kind="stable")
-rides = parse_tripinfo(Path(run) / "tripinfo.xml")["rides"]
-served = requests.dropna(subset=["assigned_s"])
-orders = sorted(
-    (float(r.assigned_s), rides[r.request_id]["vehicle"], str(int(r.reservation_id)))
-    for r in served.itertuples() if rides.get(r.request_id, {}).get("vehicle")
-)
+requests = pd.read_parquet(run / "requests.parquet").sort_values("time_s", kind="stable")
+rides = parse_tripinfo(run / "tripinfo.xml")["rides"]
+taxis = pd.read_parquet(run / "taxis.parquet")["taxi_id"].tolist()
+orders = [
+    (float(r.assigned_s), 0, rides[r.request_id]["vehicle"], str(int(r.reservation_id)))
+    for r in requests.dropna(subset=["assigned_s"]).itertuples()
+    if rides.get(r.request_id, {}).get("vehicle")
+]
+moves = pd.read_parquet(run / "repositions.parquet")
+orders += [(float(m.ordered_s), 1, m.taxi_id, m.target_edge) for m in moves.itertuples()]
+orders.sort()
 columns = ["request_id", "time_s", "origin_edge", "origin_pos_m", "destination_edge"]
 rows = list(requests[columns].itertuples(index=False))
-libsumo.start(command)
 end = float(command[command.index("--end") + 1])
 step = float(command[command.index("--step-length") + 1])
-start = time.perf_counter()
-now, pending, next_order = libsumo.simulation.getTime(), 0, 0
-while now < end - 1e-9:
-    while pending < len(rows) and rows[pending][1] < now + step - 1e-6:
-        rid, t, edge, pos, dest = rows[pending]
-        libsumo.person.add(rid, edge, float(pos), depart=max(float(t), now))
-        libsumo.person.appendDrivingStage(rid, dest, lines="taxi")
-        pending += 1
-    libsumo.simulationStep()
-    now = libsumo.simulation.getTime()
-    while next_order < len(orders) and orders[next_order][0] <= now + 1e-6:
-        _, taxi, reservation = orders[next_order]
-        try:
-            libsumo.vehicle.dispatchTaxi(taxi, [reservation])
-        except libsumo.TraCIException:
-            pass
-        next_order += 1
-print(json.dumps({"sumo_alone_s": time.perf_counter() - start, "orders": len(orders)}))
-libsumo.close()
+with SumoAdapter(command, taxis) as sim:
+    api = sim.api
+    lengths = {}
+    start = time.perf_counter()
+    now, pending, k = sim.time_s, 0, 0
+    while now < end - 1e-9:
+        while pending < len(rows) and rows[pending][1] < now + step - 1e-6:
+            rid, t, edge, pos, dest = rows[pending]
+            sim.add_request(rid, edge, float(pos), dest, max(float(t), now))
+            pending += 1
+        sim.step()
+        now = sim.time_s
+        while k < len(orders) and orders[k][0] <= now + 1e-6:
+            _, kind, taxi, what = orders[k]
+            if kind == 0:
+                sim.dispatch(taxi, what)
+            else:
+                if what not in lengths:
+                    lengths[what] = api.lane.getLength(what + "_0")
+                sim.reposition(taxi, what, lengths[what] / 2)
+            k += 1
+    alone = time.perf_counter() - start
+print(json.dumps({"sumo_alone_s": alone, "orders": len(orders)}))
 """
 
 
@@ -137,15 +144,15 @@ def harness(fleets: list[int], minutes: float, labels: list[str]) -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for fleet in fleets:
-        reference: dict[str, float] = {}
+        nearest_loop = float("nan")
         for label in labels:
             with tempfile.TemporaryDirectory() as tmp:
                 measured, folder = run(fleet, minutes, label, Path(tmp))
-                if label == "nearest":
-                    reference = {"sumo": sumo_alone(folder), "loop": measured["loop_s"]}
+                alone = sumo_alone(folder)
             loop = measured["loop_s"]
-            alone = reference.get("sumo", float("nan"))
-            versus = loop / reference["loop"] if reference else float("nan")
+            if label == "nearest":
+                nearest_loop = loop
+            versus = loop / nearest_loop
             extra = (
                 f" (solve {measured['solve_mean_s']:.2f} s)"
                 if measured["solve_mean_s"] is not None

@@ -281,6 +281,7 @@ def _results(run_dir: Path, run: _Run) -> dict[str, Any]:
             len(run.inputs.taxi_ids),
             run.sim.teleports,
             run.recorder.orders_refused,
+            "tripinfo" if "--mesosim" in (run.command or []) else "odometer",
         )
     )
     extra = getattr(dispatcher, "summary", None)

@@ -52,14 +52,41 @@ def write_tables(
     n_taxis: int,
     teleports: int,
     orders_refused: int,
+    distances: str = "odometer",
 ) -> dict[str, Any]:
     """Write every recorded table as ``NAME.parquet`` and return the metrics computed from them
-    and from SUMO's tripinfo in ``run_dir``."""
-    for name, frame in tables.items():
-        write_parquet(run_dir / f"{name}.parquet", frame)
+    and from SUMO's tripinfo in ``run_dir``.
+
+    ``distances: tripinfo`` (SUMO's mesoscopic model, whose ``vehicle.getDistance`` overcounts:
+    1,174.8 m reported on a 724.8 m route in SUMO 1.28) takes each taxi's kilometres from
+    tripinfo instead: occupied from the taxi device's ``occupiedDistance``, idle as the route
+    length minus it; the split of idle into vacant and to-pickup, and the running totals of
+    ``steps``, are then not measured (NaN)."""
     try:
         tripinfo = parse_tripinfo(run_dir / "tripinfo.xml")
     except RhcsumoError as exc:
         log.warning("%s", exc)
         tripinfo = {"vehicles": {}, "rides": {}}
+    if distances == "tripinfo":
+        tables = {**tables, **_tripinfo_distances(tables, tripinfo)}
+    for name, frame in tables.items():
+        write_parquet(run_dir / f"{name}.parquet", frame)
     return summarize(tables, tripinfo, n_taxis, teleports, orders_refused)
+
+
+def _tripinfo_distances(tables: dict[str, Any], tripinfo: dict[str, Any]) -> dict[str, Any]:
+    vehicles = tripinfo["vehicles"]
+    taxis = tables["taxis"].copy()
+    occupied = [
+        vehicles.get(t, {}).get("occupied_distance_m", float("nan")) for t in taxis["taxi_id"]
+    ]
+    total = [vehicles.get(t, {}).get("route_length_m", float("nan")) for t in taxis["taxi_id"]]
+    taxis["occupied_km"] = [o / 1000 for o in occupied]
+    taxis["idle_km"] = [(t - o) / 1000 for t, o in zip(total, occupied, strict=True)]
+    taxis["vacant_km"] = float("nan")
+    taxis["to_pickup_km"] = float("nan")
+    steps = tables["steps"].copy()
+    for column in ("idle_km_total", "occupied_km_total"):
+        if column in steps:
+            steps[column] = float("nan")
+    return {"taxis": taxis, "steps": steps}

@@ -54,7 +54,7 @@ def summarize(
     taxi_vehicles = [v for k, v in vehicles.items() if k in taxi_set]
     all_vehicles = list(vehicles.values())
     km = {
-        key: float(taxis[key].sum())
+        key: float(taxis[key].sum(min_count=1))  # NaN when not measured (meso)
         for key in ("vacant_km", "to_pickup_km", "idle_km", "occupied_km")
     }
     sumo_occupied = sum(v["occupied_distance_m"] for k, v in vehicles.items() if k in taxi_set)

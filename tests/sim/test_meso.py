@@ -65,3 +65,37 @@ def test_a_grid_run_completes_under_meso(tmp_path: Path):
         assert summary["status"] == "completed" and summary["requests_served"] > 10, label
         manifest = json.loads((run / "manifest.json").read_text())
         assert "--mesosim" in manifest["sumo_command"]
+        # meso's odometer overcounts: the kilometres come from tripinfo, not split by state
+        assert summary["occupied_km"] == pytest.approx(summary["occupied_km_sumo"])
+        assert summary["idle_km"] > 0 and summary["vacant_km"] is None  # NaN: not measured
+
+
+def test_meso_distances_come_from_tripinfo():
+    import numpy as np
+    import pandas as pd
+
+    from rhcsumo.output.rundir import _tripinfo_distances
+
+    tables = {
+        "taxis": pd.DataFrame(
+            {
+                "taxi_id": ["a", "b"],
+                "vacant_km": [9.0, 9.0],
+                "to_pickup_km": [9.0, 9.0],
+                "occupied_km": [9.0, 9.0],
+                "idle_km": [18.0, 18.0],
+            }
+        ),
+        "steps": pd.DataFrame({"idle_km_total": [1.0], "occupied_km_total": [2.0]}),
+    }
+    tripinfo = {
+        "vehicles": {"a": {"route_length_m": 5000.0, "occupied_distance_m": 3000.0}},
+        "rides": {},
+    }
+    out = _tripinfo_distances(tables, tripinfo)
+    taxis = out["taxis"]
+    assert taxis.loc[0, "occupied_km"] == 3.0 and taxis.loc[0, "idle_km"] == 2.0
+    assert np.isnan(taxis.loc[1, "idle_km"])  # no tripinfo: not measured
+    assert taxis["vacant_km"].isna().all() and taxis["to_pickup_km"].isna().all()
+    assert out["steps"]["idle_km_total"].isna().all()
+    assert tables["taxis"].loc[0, "occupied_km"] == 9.0  # the recorded table is not changed
