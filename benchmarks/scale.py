@@ -94,8 +94,11 @@ print(json.dumps({"sumo_alone_s": alone, "orders": len(orders)}))
 """
 
 
-def run(fleet: int, minutes: float, label: str, out: Path) -> tuple[dict, Path]:
+def run(
+    fleet: int, minutes: float, label: str, out: Path, model: str = "micro"
+) -> tuple[dict, Path]:
     overrides = [
+        f"simulation.model={model}",
         f"fleet.size={fleet}",
         "fleet.placement=uniform",
         "background.scale=0",
@@ -119,7 +122,35 @@ def run(fleet: int, minutes: float, label: str, out: Path) -> tuple[dict, Path]:
         "loop_s": float(resources["wall_s"].iloc[-1]),
         "rss_mb": float(summary["peak_rss_mb"]),
         "solve_mean_s": summary.get("rhc_solve_mean_s"),
+        "summary": summary,
     }, folder
+
+
+def models(fleets: list[int], minutes: float) -> None:
+    """``nearest`` under the microscopic and the mesoscopic model, same scenario."""
+    print(f"\nmicro against meso: nearest, sf-north from 17:00 for {minutes:g} minutes\n")
+    keys = [
+        ("requests_served", "served", "{:.0f}"),
+        ("wait_mean_s", "wait mean s", "{:.1f}"),
+        ("idle_km", "idle km", "{:.1f}"),
+        ("occupied_km", "occupied km", "{:.1f}"),
+        ("mismatch_plan_predicted", "mismatch (plan vs r^1)", "{:.3f}"),
+        ("mismatch_mean_realised", "mismatch (slot mean vs realised)", "{:.3f}"),
+        ("taxi_mean_speed_mps", "taxi speed m/s", "{:.2f}"),
+    ]
+    print("| taxis | model | loop s | " + " | ".join(k[1] for k in keys) + " |")
+    print("|---|---|---|" + "---|" * len(keys))
+    for fleet in fleets:
+        for model in ("micro", "meso"):
+            with tempfile.TemporaryDirectory() as tmp:
+                measured, _ = run(fleet, minutes, "nearest", Path(tmp), model)
+            values = [
+                fmt.format(measured["summary"].get(key) or float("nan")) for key, _, fmt in keys
+            ]
+            print(
+                f"| {fleet:,} | {model} | {measured['loop_s']:.1f} | " + " | ".join(values) + " |",
+                flush=True,
+            )
 
 
 def sumo_alone(folder: Path) -> float:
@@ -172,7 +203,11 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=15.0)
     parser.add_argument("--dispatchers", nargs="+", default=list(DISPATCHERS), choices=DISPATCHERS)
     parser.add_argument("--rhc", action="store_true", help="also the RHC step times against N")
+    parser.add_argument("--meso", action="store_true", help="only nearest under micro against meso")
     args = parser.parse_args()
+    if args.meso:
+        models(args.fleets, args.minutes)
+        return
     harness(args.fleets, args.minutes, args.dispatchers)
     if args.rhc:
         from rhc_methods import times

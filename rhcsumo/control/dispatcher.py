@@ -39,7 +39,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 import pandas as pd
 
-from rhcsumo.control.matching import nearest_vacant
+from rhcsumo.control.matching import in_region_first, nearest_vacant
 from rhcsumo.sim.states import TaxiState
 from rhcsumo.sim.types import FleetSnapshot
 
@@ -137,6 +137,30 @@ class Dispatcher(Protocol):
         open_requests: list[OpenRequest],
         repositioned: set[str],
     ) -> list[Assignment]: ...
+
+
+def match_in_region_first(
+    context: DispatchContext,
+    fleet: FleetSnapshot,
+    open_requests: list[OpenRequest],
+    repositioned: set[str],
+    across: bool = True,
+) -> list[Assignment]:
+    """The RHC's matching as orders: each open request, oldest first, gets the nearest vacant
+    taxi of its region, then (if ``across``) the nearest anywhere
+    (:func:`~rhcsumo.control.matching.in_region_first`); taxis just repositioned are left out."""
+    vacant = vacant_taxis(fleet, repositioned)
+    if not open_requests or vacant.size == 0:
+        return []
+    xy = fleet.xy[vacant]
+    pairs = in_region_first(
+        np.array([q.xy for q in open_requests]),
+        np.array([q.region for q in open_requests]),
+        xy,
+        context.partition.region_of(xy),
+        across,
+    )
+    return [Assignment(fleet.ids[vacant[t]], open_requests[r].reservation_id) for r, t in pairs]
 
 
 class BaseDispatcher:

@@ -32,9 +32,8 @@ from rhcsumo.control.dispatcher import (
     DispatchContext,
     OpenRequest,
     Reposition,
-    vacant_taxis,
+    match_in_region_first,
 )
-from rhcsumo.control.matching import in_region_first
 from rhcsumo.control.rhc.bookkeeping import ForecastDemand, draw_stations
 from rhcsumo.errors import SolveError
 from rhcsumo.sim.states import TaxiState
@@ -243,18 +242,7 @@ class McfDispatcher(BaseDispatcher):
         open_requests: list[OpenRequest],
         repositioned: set[str],
     ) -> list[Assignment]:
-        vacant = vacant_taxis(fleet, repositioned)
-        if not open_requests or vacant.size == 0:
-            return []
-        xy = fleet.xy[vacant]
-        pairs = in_region_first(
-            np.array([q.xy for q in open_requests]),
-            np.array([q.region for q in open_requests]),
-            xy,
-            self.context.partition.region_of(xy),
-            self.across,
-        )
-        return [Assignment(fleet.ids[vacant[t]], open_requests[r].reservation_id) for r, t in pairs]
+        return match_in_region_first(self.context, fleet, open_requests, repositioned, self.across)
 
     def tables(self) -> dict[str, pd.DataFrame]:
         return {"mcf_steps": pd.DataFrame(self.rows)}

@@ -36,9 +36,8 @@ from rhcsumo.control.dispatcher import (
     DispatchContext,
     OpenRequest,
     Reposition,
-    vacant_taxis,
+    match_in_region_first,
 )
-from rhcsumo.control.matching import in_region_first
 from rhcsumo.control.rhc.bookkeeping import draw_stations
 from rhcsumo.control.rhc.planner import RhcPlanner
 from rhcsumo.sim.states import TaxiState
@@ -139,18 +138,9 @@ class RhcDispatcher(BaseDispatcher):
     ) -> list[Assignment]:
         """In-region nearest vacant taxi, oldest request first; then across regions if allowed
         (:func:`~rhcsumo.control.matching.in_region_first`)."""
-        vacant = vacant_taxis(fleet, repositioned)
-        if not open_requests or vacant.size == 0:
-            return []
-        xy = fleet.xy[vacant]
-        pairs = in_region_first(
-            np.array([q.xy for q in open_requests]),
-            np.array([q.region for q in open_requests]),
-            xy,
-            self.context.partition.region_of(xy),
-            self.cfg.match_across_regions,
+        return match_in_region_first(
+            self.context, fleet, open_requests, repositioned, self.cfg.match_across_regions
         )
-        return [Assignment(fleet.ids[vacant[t]], open_requests[r].reservation_id) for r, t in pairs]
 
     # ------------------------------------------------------------------ outputs
     def tables(self) -> dict[str, pd.DataFrame]:
