@@ -33,17 +33,11 @@ class SimulationConfig(_Strict):
     """The SUMO clock and process options.
 
     ``sumo_options`` are further SUMO options, e.g. ``["--time-to-teleport", "300"]``; a
-    relative path in them is relative to the folder the command runs in. Options rhcsumo sets from
-    the scenario (``--begin``, ``--end``, ``--step-length``, ``--seed``, the network, routes,
-    log and tripinfo, the taxi dispatch algorithm) and options that make SUMO do something else
-    (``--help``, ``--version``, a configuration file) are refused, and SUMO itself checks the
-    others before any run starts. ``gui: true`` needs a display.
-
-    ``model`` is SUMO's traffic model: ``micro`` (car following on lanes, the default) or
-    ``meso`` (queues per edge segment, ``--mesosim``: several times faster at city scale, with
-    coarser travel times; docs/scale.md). Under ``meso`` SUMO 1.28 cannot send an idle taxi
-    anywhere (``vehicle.resume`` is not implemented there), so the dispatchers that reposition
-    (``rhc``, its variants and ``mcf``) are refused with it.
+    relative path in them is relative to the folder the command runs in. Options rhcsumo sets
+    itself (the clock, seed, network, routes, outputs, dispatch algorithm, ``--mesosim``) or that
+    make SUMO do something else (``--help``, a configuration file) are refused; SUMO checks the
+    others before any run. ``gui: true`` needs a display. ``model``: ``micro`` (the default) or
+    ``meso`` (docs/scale.md), which cannot reposition idle taxis: ``rhc*`` and ``mcf`` refuse it.
     """
 
     begin_s: float = Field(0.0, ge=0, le=MAX_SIMULATED_S)
@@ -261,8 +255,8 @@ class FleetConfig(_Strict):
 
 
 class PoissonDemandConfig(_Strict):
-    """Synthetic Poisson requests: a rate per region per hour and a destination rule.
-    ``scale`` multiplies the rates (and the forecast made from them)."""
+    """Synthetic Poisson requests: a rate per region per hour (times ``scale``) and a
+    destination rule."""
 
     kind: Literal["poisson"] = "poisson"
     rate_per_region_per_hour: float | list[Annotated[float, Field(ge=0, le=MAX_RATE)]] = Field(...)
@@ -284,10 +278,8 @@ class PoissonDemandConfig(_Strict):
         return self
 
     def rates(self, n_regions: int) -> list[float]:
-        """Requests per hour in each region, times ``scale``."""
         rate = self.rate_per_region_per_hour
-        rates = [float(rate)] * n_regions if isinstance(rate, float) else list(rate)
-        return [r * self.scale for r in rates]
+        return [r * self.scale for r in ([rate] * n_regions if isinstance(rate, float) else rate)]
 
 
 class TraceDemandConfig(_Strict):
@@ -296,10 +288,8 @@ class TraceDemandConfig(_Strict):
     that day's local midnight. Without the traces, ``fallback: model`` draws requests from the
     learned model (``history.model``) instead; ``fallback: error`` stops.
 
-    ``scale`` multiplies the demand, for a city busier than the traces: each trip becomes
-    floor(scale) requests and one more with probability frac(scale) (seeded; below 1 a trip is
-    kept with probability ``scale``), at the same time and place; model demand and the RHC's
-    forecast are multiplied alike."""
+    ``scale`` multiplies the demand: each trip becomes floor(scale) requests, and one more with
+    probability frac(scale) (seeded), at its time and place; the forecast is multiplied alike."""
 
     kind: Literal["trace"]
     date: LocalDate
@@ -311,8 +301,8 @@ class TraceDemandConfig(_Strict):
 
 class ModelDemandConfig(_Strict):
     """Poisson requests from the learned model (``history.model``): r_hat per region and slot of
-    the day type of ``date``, destinations from C_hat. The clock is seconds since local midnight.
-    ``scale`` multiplies the rates, and the RHC's forecast alike."""
+    the day type of ``date`` times ``scale``, destinations from C_hat. The clock is seconds since
+    local midnight."""
 
     kind: Literal["model"]
     date: LocalDate
