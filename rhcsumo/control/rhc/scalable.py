@@ -83,7 +83,8 @@ def marginal_mismatch(counts_target: np.ndarray, N: int) -> tuple[np.ndarray, np
     below = np.floor(counts_target + 1e-12).astype(np.int64)
     below = np.clip(below, 0, N)
     m = counts_target / N
-    caps = np.stack([below, np.ones_like(below), np.full_like(below, N)], axis=1)
+    # a target share of 1 or more (a robust upper end can be) leaves no taxi beyond the first arc
+    caps = np.stack([below, (below < N).astype(np.int64), np.full_like(below, N)], axis=1)
     costs = np.stack(
         [np.full(m.shape, -1.0 / N), (2 * below + 1) / N - 2 * m, np.full(m.shape, 1.0 / N)],
         axis=1,

@@ -101,7 +101,7 @@ def test_the_plan_is_integral_in_step_one_and_stochastic_after():
 @settings(max_examples=100, deadline=None)
 @given(
     N=st.integers(1, 60),
-    share=st.floats(0, 1, allow_nan=False),
+    share=st.floats(0, 1.5, allow_nan=False),  # a robust target share can exceed 1
 )
 def test_the_three_arcs_price_every_count_exactly(N, share):
     caps, costs = marginal_mismatch(np.array([N * share]), N)
