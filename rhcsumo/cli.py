@@ -375,6 +375,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
 
 def _terminate(signum: int, frame: object) -> None:
+    """SIGINT and SIGTERM: KeyboardInterrupt here, and a flag the executors check, so that an
+    interrupt swallowed where it arrived still stops the runs."""
+    from rhcsumo.experiment.executors import SIGNALLED
+
+    SIGNALLED.set()
     raise KeyboardInterrupt
 
 
@@ -413,10 +418,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "build-network": _cmd_build_network,
     }
     from rhcsumo.experiment.batch import BatchInterrupted
+    from rhcsumo.experiment.executors import SIGNALLED
     from rhcsumo.experiment.sweep import SweepInterrupted
 
     # SIGTERM (a batch system ending the job, `kill`) stops as gracefully as Ctrl-C does
+    SIGNALLED.clear()  # a signal of an earlier command in this process is not this one's
     previous = signal.signal(signal.SIGTERM, _terminate)
+    previous_int = signal.getsignal(signal.SIGINT)
+    if previous_int is signal.default_int_handler:  # an ignored SIGINT (nohup, &) stays ignored
+        signal.signal(signal.SIGINT, _terminate)
     warnings = _Warnings()
     package_log = logging.getLogger("rhcsumo")
     package_log.addHandler(warnings)
@@ -443,6 +453,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         package_log.removeHandler(warnings)
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
 
 
 if __name__ == "__main__":

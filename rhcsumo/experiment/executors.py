@@ -150,6 +150,16 @@ def _last_words(output: str) -> str:
     return errors[-1] if errors else " / ".join(lines[-3:])
 
 
+# Set by the command's SIGINT/SIGTERM handler (rhcsumo.cli): the executors' polling loops raise
+# KeyboardInterrupt again if the one the signal raised was swallowed where it arrived.
+SIGNALLED = threading.Event()
+
+
+def _raise_if_signalled() -> None:
+    if SIGNALLED.is_set():
+        raise KeyboardInterrupt
+
+
 class LocalExecutor:
     """``jobs`` dispatcher runs at once on this machine, one fresh process each."""
 
@@ -203,6 +213,7 @@ class LocalExecutor:
             try:
                 while pending:
                     done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                    _raise_if_signalled()
                     _drain(updates, on_progress)
                     for future in done:
                         summary = future.result()
@@ -368,6 +379,7 @@ class DaskExecutor:
                         done, pending = dask_wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                     except TimeoutError:
                         done = set()
+                    _raise_if_signalled()
                     _drain(updates, on_progress)
                     for future in done:
                         task = futures[future]

@@ -327,3 +327,30 @@ def test_a_swallowed_interrupt_stops_the_run_at_the_next_progress_report(monkeyp
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     assert stream.getvalue() == "60\n"
+
+
+def test_an_interrupt_swallowed_in_the_command_still_stops_its_runs(tmp_path, monkeypatch):
+    """The command's signal handler also sets a flag; the executor's loop raises on it, and
+    interrupts the run in flight (which records what it had)."""
+    from rhcsumo.config.loading import load_scenario
+    from rhcsumo.experiment.executors import SIGNALLED, LocalExecutor, Task
+    from tests.conftest import GRID_NET, MINIMAL
+
+    longer = MINIMAL.replace("end_s: 600", "end_s: 86400")
+    scenario = load_scenario(write_scenario(tmp_path, longer))
+    task = Task("t/nearest", scenario.resolved(), "nearest", str(GRID_NET), tmp_path / "run")
+    done: list[dict] = []
+    progress: list[float] = []
+
+    def on_progress(key: str, elapsed: float) -> None:
+        progress.append(elapsed)
+        if elapsed >= 120:  # the run is simulating: a signal arrives and is swallowed
+            SIGNALLED.set()
+
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            LocalExecutor(1).run([task], on_progress, lambda t, s: done.append(s))
+    finally:
+        SIGNALLED.clear()
+    assert [s["status"] for s in done] == ["interrupted"]
+    assert max(progress) < 86400
