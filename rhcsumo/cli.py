@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -374,15 +373,6 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return 0
 
 
-def _terminate(signum: int, frame: object) -> None:
-    """SIGINT and SIGTERM: KeyboardInterrupt here, and a flag the executors check, so that an
-    interrupt swallowed where it arrived still stops the runs."""
-    from rhcsumo.experiment.executors import SIGNALLED
-
-    SIGNALLED.set()
-    raise KeyboardInterrupt
-
-
 class _Warnings(logging.Handler):
     """Collects the package's warnings; the CLI prints them once the command has succeeded
     (after an error only the error's one line is printed)."""
@@ -418,15 +408,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "build-network": _cmd_build_network,
     }
     from rhcsumo.experiment.batch import BatchInterrupted
-    from rhcsumo.experiment.executors import SIGNALLED
+    from rhcsumo.experiment.executors import interrupt_handlers
     from rhcsumo.experiment.sweep import SweepInterrupted
 
-    # SIGTERM (a batch system ending the job, `kill`) stops as gracefully as Ctrl-C does
-    SIGNALLED.clear()  # a signal of an earlier command in this process is not this one's
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    previous_int = signal.getsignal(signal.SIGINT)
-    if previous_int is signal.default_int_handler:  # an ignored SIGINT (nohup, &) stays ignored
-        signal.signal(signal.SIGINT, _terminate)
+    restore = interrupt_handlers()  # SIGTERM (`kill`, a batch system) stops as Ctrl-C does
     warnings = _Warnings()
     package_log = logging.getLogger("rhcsumo")
     package_log.addHandler(warnings)
@@ -452,8 +437,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     finally:
         package_log.removeHandler(warnings)
-        signal.signal(signal.SIGTERM, previous)
-        signal.signal(signal.SIGINT, previous_int)
+        restore()
 
 
 if __name__ == "__main__":

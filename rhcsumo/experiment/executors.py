@@ -160,6 +160,28 @@ def _raise_if_signalled() -> None:
         raise KeyboardInterrupt
 
 
+def _terminate(signum: int, frame: object) -> None:
+    SIGNALLED.set()
+    raise KeyboardInterrupt
+
+
+def interrupt_handlers() -> Callable[[], None]:
+    """Make SIGTERM, and SIGINT unless it is ignored (``nohup``, ``&``), raise KeyboardInterrupt
+    and set :data:`SIGNALLED`, for one command; return the function that restores the handlers
+    it replaced. A flag of an earlier command in this process is cleared."""
+    SIGNALLED.clear()
+    previous_term = signal.signal(signal.SIGTERM, _terminate)
+    previous_int = signal.getsignal(signal.SIGINT)
+    if previous_int is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _terminate)
+
+    def restore() -> None:
+        signal.signal(signal.SIGTERM, previous_term)
+        signal.signal(signal.SIGINT, previous_int)
+
+    return restore
+
+
 class LocalExecutor:
     """``jobs`` dispatcher runs at once on this machine, one fresh process each."""
 
