@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from rhcsumo.control.rhc.instance import make_instance, random_instance
-from rhcsumo.control.rhc.lp import DispatchLP
+from rhcsumo.control.rhc.lp import DispatchLP, Optimizer
 from rhcsumo.control.rhc.reference import best_continuation, integer_optimum
 from rhcsumo.control.rhc.scalable import solve_scalable
 from rhcsumo.errors import SolveError
@@ -55,42 +55,35 @@ def city(rng: np.random.Generator, N: int, n: int, T: int, side_m: float = 20000
     return make_instance(base.P0, W, base.r, base.C if T > 1 else None, base.alpha[:, 0], base.beta)
 
 
+def _row(N: int, n: int, T: int, method: str, solve, instances: list) -> None:
+    """One method's first solve (the exact LP compiles in it) and median re-solve."""
+    start = time.perf_counter()
+    solve(instances[0])
+    first = time.perf_counter() - start
+    walls = []
+    for instance in instances[1:]:
+        start = time.perf_counter()
+        solve(instance)
+        walls.append(time.perf_counter() - start)
+    print(
+        f"| {N:,} | {n} | {T} | {method} | {first:.2f} | {statistics.median(walls):.2f} "
+        f"| {peak_rss_mb():.0f} |",
+        flush=True,
+    )
+
+
 def times(sizes: list[tuple[int, int, int]], repeats: int, exact_max_vars: int) -> None:
     print("| N | n | T | method | first step s | median step s | peak RSS MB |")
     print("|---|---|---|---|---|---|---|")
     for N, n, T in sizes:
         rng = np.random.default_rng(N + n + T)
         instances = [city(rng, N, n, T) for _ in range(repeats + 1)]
-        start = time.perf_counter()
-        solve_scalable(instances[0])
-        first = time.perf_counter() - start
-        walls = []
-        for instance in instances[1:]:
-            start = time.perf_counter()
-            solve_scalable(instance)
-            walls.append(time.perf_counter() - start)
-        print(
-            f"| {N:,} | {n} | {T} | scalable | {first:.2f} | {statistics.median(walls):.2f} "
-            f"| {peak_rss_mb():.0f} |",
-            flush=True,
-        )
+        _row(N, n, T, "scalable", solve_scalable, instances)
         if N * n * T > exact_max_vars:
             print(f"| {N:,} | {n} | {T} | exact | (not run: N n T > {exact_max_vars:,}) | | |")
             continue
-        start = time.perf_counter()
-        lp = DispatchLP(N, n, T)
-        lp.solve(instances[0])
-        first = time.perf_counter() - start
-        walls = []
-        for instance in instances[1:]:
-            start = time.perf_counter()
-            lp.solve(instance)
-            walls.append(time.perf_counter() - start)
-        print(
-            f"| {N:,} | {n} | {T} | exact | {first:.2f} | {statistics.median(walls):.2f} "
-            f"| {peak_rss_mb():.0f} |",
-            flush=True,
-        )
+        # the planner's optimizer: it compiles in the first solve and re-solves after
+        _row(N, n, T, "exact", Optimizer().solve, instances)
 
 
 def gap(sizes: list[tuple[int, int, int]], seeds: int, milp_limit_s: float, family: str) -> None:

@@ -199,7 +199,7 @@ def road_estimates(scenario: Scenario) -> list[Estimate]:
             )
         )
     for d in scenario.dispatchers:
-        if d.kind in RHC_KINDS and getattr(d, "method", "exact") == "scalable":
+        if d.kind in RHC_KINDS and d.method == "scalable":
             out.extend(_scalable_estimates(d, fleet, n))
         elif d.kind in RHC_KINDS:
             T = d.horizon_steps

@@ -35,6 +35,7 @@ from rhcsumo.control.dispatcher import (
     match_in_region_first,
 )
 from rhcsumo.control.rhc.bookkeeping import ForecastDemand, draw_stations
+from rhcsumo.control.rhc.scalable import region_distances
 from rhcsumo.errors import SolveError
 from rhcsumo.sim.states import TaxiState
 from rhcsumo.sim.types import FleetSnapshot
@@ -183,10 +184,8 @@ class McfDispatcher(BaseDispatcher):
         self.demand = ForecastDemand(context.forecast, self.period_s)
         taxis = len(context.taxi_ids)
         self.stations = draw_stations(context.rng(3), context.region_edges, context.edge_xy, taxis)
-        station_xy = context.edge_xy[self.stations]  # (taxis, n, 2)
-        centre = station_xy.mean(axis=0)
-        self.D = np.abs(centre[:, None, :] - centre[None, :, :]).sum(axis=2)
-        self.station_xy = station_xy
+        self.station_xy = context.edge_xy[self.stations]  # (taxis, n, 2)
+        self.D = region_distances(self.station_xy)
         self.rows: list[dict[str, Any]] = []
 
     @classmethod

@@ -50,8 +50,7 @@ class SumoAdapter:
         self._last_state = np.full(len(taxi_ids), TaxiState.NOT_INSERTED, dtype=np.int8)
         self._stopping: list[str] = []  # the taxis that started a stop in the last step
         self._meso = "--mesosim" in command and command[command.index("--mesosim") + 1] == "true"
-        self._meso_refused = 0
-        self.reads = 0  # taxis read so far (odometer, position, edge, speed), for benchmarks
+        self._meso_warned = False
         # SUMO's odometer starts again at 0 when a removed taxi is inserted again
         self._odometer_offset = np.zeros(len(taxi_ids))
         self._insertions = 0
@@ -183,7 +182,6 @@ class SumoAdapter:
             self._last_xy[i] = vehicle.getPosition(vid)
             self._last_odometer[i] = self._odometer_offset[i] + vehicle.getDistance(vid)
             self._last_speed[i] = vehicle.getSpeed(vid)
-        self.reads += len(taxis)
 
     def reservations(self, states: ReservationState | int = 0) -> list[Reservation]:
         """Open reservations; ``states`` filters by ReservationState flags (0 = all)."""
@@ -241,9 +239,9 @@ class SumoAdapter:
         if self._meso:
             # SUMO 1.28's meso has no vehicle.resume and reports no stop state, and replacing
             # an idle taxi's stop crashes it: an idle taxi cannot be sent anywhere
-            if not self._meso_refused:
+            if not self._meso_warned:
                 log.warning("the mesoscopic model cannot reposition idle taxis: orders refused")
-            self._meso_refused += 1
+                self._meso_warned = True
             return False
         vehicle = self.api.vehicle
         try:

@@ -52,16 +52,6 @@ _REACH_TOL = 1e-9
 
 
 @dataclass(frozen=True)
-class StepOne:
-    """An assignment of step 1: each taxi's region, the counts, and its cost terms."""
-
-    region: np.ndarray  # (N,) int
-    counts: np.ndarray  # (n,) int
-    mismatch: float  # step 1's J_E
-    distance: float  # step 1's J_D (sum of c_ij)
-
-
-@dataclass(frozen=True)
 class LaterSteps:
     """The region LP of steps 2..T for a given y^1."""
 
@@ -134,9 +124,10 @@ def _cost_scale(unit: np.ndarray, N: int, nodes: int) -> float:
     return min(1e12, _COST_BUDGET / (4.0 * nodes * (N + 1) * largest))
 
 
-def region_distances(instance: Instance) -> np.ndarray:
-    """D (n, n): L1 distance between the regions' mean stations."""
-    centre = instance.W.mean(axis=0)
+def region_distances(station_xy: np.ndarray) -> np.ndarray:
+    """D (n, n): L1 distance between the regions' mean stations, from each taxi's station in
+    every region (taxis, n, 2); ``mcf`` moves taxis between regions on the same distances."""
+    centre = np.asarray(station_xy, dtype=float).mean(axis=0)
     return np.abs(centre[:, None, :] - centre[None, :, :]).sum(axis=2)
 
 
@@ -247,7 +238,7 @@ def solve_scalable(
     c, reach = step_one_costs(instance)
     lo, hi = instance.targets()
     mid, half = (lo + hi) / 2.0, (hi - lo).sum(axis=1) / 2.0
-    D = region_distances(instance)
+    D = region_distances(instance.W)
     distance_cost = instance.beta[0] * c
     try:
         region = assign_step_one(distance_cost, reach, mid[0])
