@@ -71,6 +71,11 @@ class ModelError(RhcsumoError):
     """A learned demand model file is missing, malformed or of another version."""
 
 
+class DemandSourceError(RhcsumoError):
+    """A demand source (trip records, a zone-hour table, an OD matrix, a SUMO route file) is
+    missing, unreadable or holds nothing usable; the message names the file and the fix."""
+
+
 class TraceWindowError(TraceError):
     """The traces are there but hold nothing for the run's window (no trip, or the window lies
     outside them); trace demand falls back to the learned model like missing traces do."""

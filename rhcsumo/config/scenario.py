@@ -128,6 +128,11 @@ class Scenario(HistoryScenario):
                 f"the historical dispatcher shows the traces as they are; demand.scale must be 1 "
                 f"with it (got {self.demand.scale:g})"
             )
+        if self.demand.kind == "records" and self.regions.kind == "kmeans":
+            raise ValueError(
+                "regions.kmeans places its centres on the traces' pickups; with demand.kind "
+                "records use regions grid, zones, geojson or h3"
+            )
         if self.fleet.placement == "trace" and self.demand.kind != "trace":
             raise ValueError("fleet.placement 'trace' needs demand.kind 'trace'")
         check_unique_labels(self.dispatchers)
@@ -158,7 +163,8 @@ class Scenario(HistoryScenario):
             return
         if reps.dates is not None and self.demand.kind == "poisson":
             raise ValueError(
-                "replications.dates are days to replay and need demand.kind trace or model; "
+                "replications.dates are days to replay and need demand.kind trace, model or "
+                "records; "
                 "Poisson demand has no date (replicate it with replications.seeds)"
             )
         if self.simulation.seed + reps.seeds > 2**31:

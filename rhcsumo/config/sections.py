@@ -9,10 +9,8 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import (
-    Discriminator,
     Field,
     PrivateAttr,
-    Tag,
     ValidationInfo,
     field_validator,
     model_validator,
@@ -25,6 +23,15 @@ from rhcsumo.config.base import (
     ScenarioPath,
     _check_lonlat_box,
     _Strict,
+)
+from rhcsumo.config.demand import (  # noqa: F401  (re-exported: the demand section)
+    MAX_RATE,
+    DemandConfig,
+    DemandSourceConfig,
+    ModelDemandConfig,
+    PoissonDemandConfig,
+    RecordsDemandConfig,
+    TraceDemandConfig,
 )
 from rhcsumo.config.limits import DAY_S, MAX_RUNS, MAX_SIMULATED_S
 
@@ -100,9 +107,6 @@ class NetworkConfig(_Strict):
         return self
 
 
-# requests per region and hour: far above a city's busiest zone (New York's busiest taxi zone
-# sees about 2,000 pickups an hour)
-MAX_RATE = 100_000
 DEFAULT_GRID = (4, 4)  # the paper's 16 regions
 REGION_KINDS = ("grid", "geojson", "kmeans", "zones", "h3")
 H3_RESOLUTIONS = (4, 10)  # about 1,770 km^2 to 0.015 km^2 a hexagon
@@ -254,77 +258,6 @@ class FleetConfig(_Strict):
         return self
 
 
-class PoissonDemandConfig(_Strict):
-    """Synthetic Poisson requests: a rate per region per hour (times ``scale``) and a
-    destination rule."""
-
-    kind: Literal["poisson"] = "poisson"
-    rate_per_region_per_hour: float | list[Annotated[float, Field(ge=0, le=MAX_RATE)]] = Field(...)
-    destination: Literal["uniform", "same-region", "other-region"] = "uniform"
-    min_trip_distance_m: float = Field(300.0, ge=0, le=100_000)
-    max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
-    scale: float = Field(1.0, gt=0, le=100)
-
-    @model_validator(mode="after")
-    def _rate_non_negative(self) -> PoissonDemandConfig:
-        rate = self.rate_per_region_per_hour
-        if isinstance(rate, float) and rate < 0:
-            raise ValueError(f"rate_per_region_per_hour must be >= 0 (got {rate:g})")
-        if isinstance(rate, float) and rate > MAX_RATE:
-            raise ValueError(
-                f"rate_per_region_per_hour must be <= {MAX_RATE:,} requests per region and hour "
-                f"(got {rate:g})"
-            )
-        return self
-
-    def rates(self, n_regions: int) -> list[float]:
-        rate = self.rate_per_region_per_hour
-        return [r * self.scale for r in ([rate] * n_regions if isinstance(rate, float) else rate)]
-
-
-class TraceDemandConfig(_Strict):
-    """Requests replayed from the traces (``history``) on a local ``date``: every pickup in the
-    network's area becomes a request at its trace time. The simulation clock is seconds since
-    that day's local midnight. Without the traces, ``fallback: model`` draws requests from the
-    learned model (``history.model``) instead; ``fallback: error`` stops.
-
-    ``scale`` multiplies the demand: each trip becomes floor(scale) requests, and one more with
-    probability frac(scale) (seeded), at its time and place; the forecast is multiplied alike."""
-
-    kind: Literal["trace"]
-    date: LocalDate
-    fallback: Literal["model", "error"] = "model"
-    max_snap_m: float = Field(150.0, gt=0, le=5000)
-    max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
-    scale: float = Field(1.0, gt=0, le=100)
-
-
-class ModelDemandConfig(_Strict):
-    """Poisson requests from the learned model (``history.model``): r_hat per region and slot of
-    the day type of ``date`` times ``scale``, destinations from C_hat. The clock is seconds since
-    local midnight."""
-
-    kind: Literal["model"]
-    date: LocalDate
-    max_wait_s: float = Field(900.0, gt=0, le=DAY_S)
-    scale: float = Field(1.0, gt=0, le=100)
-
-
-def _demand_kind(value: Any) -> str | None:
-    """The demand's kind; a demand without one is Poisson (as before kinds were added)."""
-    if isinstance(value, dict):
-        return value.get("kind", "poisson")
-    return getattr(value, "kind", None)
-
-
-DemandConfig = Annotated[
-    Annotated[PoissonDemandConfig, Tag("poisson")]
-    | Annotated[TraceDemandConfig, Tag("trace")]
-    | Annotated[ModelDemandConfig, Tag("model")],
-    Discriminator(_demand_kind),
-]
-
-
 class BackgroundConfig(_Strict):
     """Ordinary cars for congestion (SUMO's randomTrips): ``vehicles_per_hour`` at a profile
     weight of 1, times the hourly ``profile`` (24 weights from local midnight; default a generic
@@ -411,9 +344,13 @@ class HistoryConfig(_Strict):
     ``demand.date`` (a run refuses a model whose days include it). Without the traces, ``auto``
     and ``leave-day-out`` use ``fallback_model`` (a committed file), else they are an error.
     ``learn-demand`` writes ``model`` when it is a file, else ``fallback_model`` when given.
+
+    ``source`` learns from a demand source (trip records, a zone-hour table, an OD matrix or a
+    SUMO route file: docs/demand-sources.md) instead of the traces.
     """
 
     traces: ScenarioPath = Field(default_factory=lambda: DEFAULT_TRACES)
+    source: DemandSourceConfig | None = Field(None, exclude_if=_unset)
     taxis: list[str] | None = Field(None, min_length=1, max_length=100_000)
     cache_dir: ScenarioPath | None = Field(default_factory=lambda: PROJECT_ROOT / ".cache")
     area: list[float] = Field(default_factory=lambda: list(_bay_area()), min_length=4, max_length=4)

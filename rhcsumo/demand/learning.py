@@ -138,6 +138,10 @@ def learn_demand(
     ``history.exclude_dates`` (``leave-day-out``); ``tables=False`` skips the idle-distance
     table and its summary (a cached model needs neither)."""
     cfg = scenario.history
+    if cfg.source is not None:  # trip records, zone-hours, OD matrices or SUMO routes
+        from rhcsumo.demand.sources.learning import learn_from_source
+
+        return learn_from_source(scenario, progress, held_out, tables)
     t2 = scenario.mobility_slot_s()
     check_sizes(model_estimates(scenario, scenario.regions.n))
     started = time.perf_counter()
@@ -290,7 +294,12 @@ def cached_model(scenario: HistoryScenario, held_out: str | None = None) -> Path
     kind = "leave-day-out" if held_out is not None else "auto"
     if cfg.cache_dir is None:
         raise ConfigError(f"history.model: {kind} needs history.cache_dir to keep learned models")
-    traces = _traces_fingerprint(scenario, kind)
+    if cfg.source is not None:
+        from rhcsumo.demand.sources.learning import source_fingerprint
+
+        traces = source_fingerprint(cfg.source)
+    else:
+        traces = _traces_fingerprint(scenario, kind)
     resolved = scenario.model_dump(mode="json", include={"history", "regions"})
     for key in ("model", "fallback_model", "cross_validate", "cache_dir"):
         resolved["history"].pop(key, None)

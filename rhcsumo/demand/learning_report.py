@@ -65,10 +65,13 @@ def write_outputs(scenario: HistoryScenario, result: Any) -> dict[str, Path]:
     }
     result.summary["model"]["bytes"] = model_path.stat().st_size
     write_json(paths["summary"], result.summary)
-    write_parquet(paths["idle_by_hour"], result.by_hour)
     write_parquet(paths["trips"], result.trips)
     plot_demand(result.model, paths["demand_plot"])
     plot_mobility(result.model, paths["mobility_plot"])
+    if "source" in result.summary:  # a demand source has no vacant driving to measure
+        del paths["idle_by_hour"], paths["idle_plot"]
+        return paths
+    write_parquet(paths["idle_by_hour"], result.by_hour)
     plot_idle_by_hour(result.by_hour, paths["idle_plot"])
     return paths
 
@@ -99,6 +102,8 @@ def _events_lines(summary: dict[str, Any]) -> list[str]:
 def summary_lines(summary: dict[str, Any]) -> list[str]:
     """What the command prints: loads, events, replay, idle distance, days, busiest regions,
     consistency, CV."""
+    if "source" in summary:
+        return _source_lines(summary)
     t, i, d = summary["traces"], summary["idle"], summary["days"]
     lines = [
         f"traces: {t['records']:,} records from {t['files']} taxis "
@@ -117,14 +122,47 @@ def summary_lines(summary: dict[str, Any]) -> list[str]:
             f"{i['idle_km_per_taxi_hour']:.2f} km per taxi-hour "
             f"({i['idle_km_per_vacant_hour']:.1f} km per vacant taxi-hour)"
         )
-    lines.append(
-        f"days: {len(d['weekday'])} weekdays, {len(d['weekend'])} weekend days"
-        + (
-            f"; excluded {', '.join(f'{k} ({v})' for k, v in d['excluded'].items())}"
-            if d["excluded"]
-            else ""
-        )
+    lines.append(_days_line(d))
+    return lines + _model_lines(summary)
+
+
+def _days_line(d: dict[str, Any]) -> str:
+    return f"days: {len(d['weekday'])} weekdays, {len(d['weekend'])} weekend days" + (
+        f"; excluded {', '.join(f'{k} ({v})' for k, v in d['excluded'].items())}"
+        if d["excluded"]
+        else ""
     )
+
+
+def _source_lines(summary: dict[str, Any]) -> list[str]:
+    """The lines of a model learned from a demand source (``history.source``)."""
+    s, e, r = summary["source"], summary["events"], summary.get("replay")
+    lines = [
+        f"{s['format']} {s['source']}: {s['used']:,} of {s['rows']:,} rows used"
+        + (f" (columns {s['columns']})" if s["columns"] else "")
+    ]
+    for reason, count in s["not_used"].items():
+        lines.append(f"  not used, {reason}: {count:,} (e.g. {', '.join(s['samples'][reason])})")
+    lines.append(
+        f"requests: {e['requests']:,}, {e['pickups_in_regions']:,} counted in the regions; "
+        f"{e['dropoffs']:,} drop-offs"
+    )
+    if r:
+        lines.append(
+            "placed on the network as a run places them: "
+            + ", ".join(f"{k} {v:,}" for k, v in r.items() if v)
+        )
+    lines.append(_days_line(summary["days"]))
+    if not summary["has_days"]:
+        lines.append(
+            "the source has no days (one typical day): V_hat is zero, so the robust interval "
+            "is a point, and C_hat has no cross-validation"
+        )
+    return lines + _model_lines(summary)
+
+
+def _model_lines(summary: dict[str, Any]) -> list[str]:
+    lines = []
     for row in summary["busiest_weekday_regions"]:
         slots = " ".join(f"{v:.0f}" for v in row["r_hat_per_slot"])
         lines.append(

@@ -224,6 +224,26 @@ def with_network_box(scenario: Scenario, geo: Any) -> Scenario:
     )
 
 
+def _scaled(window: Any, scale: float, seed: int) -> Any:
+    """The window's requests times ``demand.scale`` (:func:`scale_requests`), within the limit."""
+    if scale == 1.0:
+        return window
+    from rhcsumo.demand.replay import scale_requests
+
+    scaled = scale_requests(
+        window.requests, scale, np.random.default_rng([seed, SEED_STREAM_SCALE])
+    )
+    if len(scaled) > MAX_REQUESTS:
+        raise ConfigError(
+            f"demand.scale {scale:g} makes {len(scaled):,} requests of the window's "
+            f"{len(window.requests):,}, more than the limit of {MAX_REQUESTS:,}; lower "
+            "demand.scale or shorten the window"
+        )
+    return dataclasses.replace(
+        window, requests=scaled, counts={**window.counts, "requests_scaled": len(scaled)}
+    )
+
+
 def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     """Trace-driven (or learned-model) requests and fleet on a geo-referenced network."""
     from rhcsumo.demand import history
@@ -234,7 +254,6 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         check_window_covered,
         clock_text,
         model_requests,
-        scale_requests,
         trace_requests,
     )
     from rhcsumo.demand.traces import load_traces
@@ -274,20 +293,23 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         window = trace_requests(
             trips, geo, edge_region, demand.date, sim.begin_s, sim.end_s, demand.max_snap_m
         )
-        if demand.scale != 1.0:
-            scaled = scale_requests(
-                window.requests, demand.scale, np.random.default_rng([sim.seed, SEED_STREAM_SCALE])
-            )
-            if len(scaled) > MAX_REQUESTS:
-                raise ConfigError(
-                    f"demand.scale {demand.scale:g} makes {len(scaled):,} requests of the "
-                    f"window's {len(window.requests):,} trips, more than the limit of "
-                    f"{MAX_REQUESTS:,}; lower demand.scale or shorten the window"
-                )
-            window = dataclasses.replace(
-                window, requests=scaled, counts={**window.counts, "requests_scaled": len(scaled)}
-            )
+        window = _scaled(window, demand.scale, sim.seed)
         source = "trace"
+    elif demand.kind == "records":
+        from rhcsumo.demand.sources.placement import source_requests
+
+        lonlat = build_partition(regions_scenario, pickups=None)
+        edge_region = geo.edge_regions(lonlat)
+        window = source_requests(
+            demand,
+            np.random.default_rng([sim.seed, SEED_STREAM_DEMAND]),
+            geo,
+            edge_region,
+            sim.begin_s,
+            sim.end_s,
+        )
+        window = _scaled(window, demand.scale, sim.seed)
+        source = "records"
     else:
         model_file = model_file_for_run(regions_scenario)
         model = DemandModel.load(model_file)
@@ -309,10 +331,8 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     forecast, true_C = None, None
     kinds = _rhc_kinds(scenario)
     if kinds:
-        if traces is not None:  # else the model was loaded for the requests above
-            model_file = model_file_for_run(regions_scenario)
-            model = DemandModel.load(model_file)
-            check_model_regions(model, lonlat, model_file)
+        if source != "model":  # else the model was loaded for the requests above
+            model = load_checked_model(regions_scenario, lonlat)
         forecast = model_forecast(model, demand.date, demand.scale)
         if "rhc-oracle" in kinds:
             if traces is None:
@@ -326,7 +346,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             true_C = true_mobility(day.requests, lonlat.n, scenario.dispatch.period_s)
     else:  # the forecast r^1 of the plan's mismatch, if the model is at hand
         forecast = measuring_forecast(
-            lambda: model if traces is None else load_checked_model(regions_scenario, lonlat),
+            lambda: model if source == "model" else load_checked_model(regions_scenario, lonlat),
             demand.date,
             scenario.dispatch.period_s,
             demand.scale,

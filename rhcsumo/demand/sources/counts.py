@@ -1,0 +1,263 @@
+"""Demand given as counts: zone-hour tables of pickups (and drop-offs), and OD matrices per time
+slice, read into the schema by drawing the counted requests (seeded).
+
+**The slot of a row** is either a ``time`` column (the slot's start, a date-time), or ``date``
+and ``hour`` columns, or only ``hour`` (0-23, a table of a typical day: its rows are of
+``source.date``, and the source has no days). A slot lasts ``slot_s`` (default 3600 s).
+
+**Zone-hour tables** (``zone-hours``): ``zone``, ``pickups`` and optionally ``dropoffs`` per
+slot. Each pickup becomes a request at a uniform time in its slot from its zone; its
+destination zone is drawn in proportion to the slot's drop-offs per zone, or, without
+drop-offs (or none in the slot), to the slot's pickups. The drop-offs themselves are counted
+as drop-off events of the slot (for ``pd`` in a learned model).
+
+**OD matrices** (``od-matrix``): one row per slot, origin and destination zone, with a
+``count``: that many requests at uniform times in the slot, from the origin zone to the
+destination zone.
+
+A count that is not a whole number gives its whole part and one more with the probability of
+its fraction. Default columns (``source.columns`` names others): ``time`` (``slot_start``,
+``datetime``, ``hour_start``, ``start_time``, ``interval_start``, ``pickup_hour``), ``date``,
+``hour``; zone-hours: ``zone`` (``zone_id``, ``LocationID``, ``PULocationID``,
+``community_area``, ``taz``), ``pickups`` (``pickup_count``, ``trips``, ``count``, ``rides``),
+``dropoffs`` (``dropoff_count``); OD: ``origin`` (``origin_zone``, ``from_zone``,
+``PULocationID``), ``destination`` (``destination_zone``, ``to_zone``, ``DOLocationID``),
+``count`` (``trips``, ``flow``, ``demand``).
+
+A row is not used, counted with ``file:line`` samples, when its ``unparseable_time`` (time,
+date or hour not readable, an hour not a whole number 0-23), ``missing_zone``,
+``unknown_zone`` (not in the zone file) or ``bad_count`` (not a number from 0 to 1,000,000);
+and, when the caller reads only some days (a run), ``other_days``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rhcsumo.demand.sources.schema import (
+    DROPOFF_SCHEMA,
+    DemandRecords,
+    SourceReport,
+    day_number,
+    frame,
+)
+from rhcsumo.demand.sources.tables import (
+    find_columns,
+    numbers,
+    parse_times,
+    read_table,
+    require,
+    zone_ids,
+)
+from rhcsumo.errors import DemandSourceError
+
+SLOT_FIELDS: dict[str, tuple[str, ...]] = {
+    "time": (
+        "time",
+        "slot_start",
+        "datetime",
+        "hour_start",
+        "start_time",
+        "interval_start",
+        "pickup_hour",
+    ),
+    "date": ("date",),
+    "hour": ("hour", "hour_of_day"),
+}
+ZONE_HOUR_FIELDS: dict[str, tuple[str, ...]] = {
+    **SLOT_FIELDS,
+    "zone": ("zone", "zone_id", "LocationID", "PULocationID", "community_area", "taz"),
+    "pickups": ("pickups", "pickup_count", "trips", "count", "rides"),
+    "dropoffs": ("dropoffs", "dropoff_count"),
+}
+OD_FIELDS: dict[str, tuple[str, ...]] = {
+    **SLOT_FIELDS,
+    "origin": ("origin", "origin_zone", "from_zone", "PULocationID"),
+    "destination": ("destination", "destination_zone", "to_zone", "DOLocationID"),
+    "count": ("count", "trips", "flow", "demand"),
+}
+MAX_COUNT = 1_000_000
+MAX_DRAWN = 20_000_000  # requests drawn from one table at once (a few GB at most)
+
+
+class _Rows:
+    """A table being read: its columns, labels, report and the rows still kept."""
+
+    def __init__(self, path: Path, fmt: str, fields: dict, columns: dict | None) -> None:
+        self.path = path
+        self.table, self.labels = read_table(path, fmt)
+        self.found = find_columns(self.table, fields, columns or {}, path)
+        self.report = SourceReport(
+            source=str(path), format=fmt, rows=len(self.table), columns=self.found
+        )
+        self.keep = np.ones(len(self.table), dtype=bool)
+
+    def reject(self, reason: str, bad: np.ndarray) -> None:
+        bad = bad & self.keep
+        self.report.add(reason, self.labels[bad])
+        self.keep[bad] = False
+
+    def zones(self, field: str, zones: tuple[str, ...] | None) -> np.ndarray:
+        require(self.found, [field], self.path, self.table)
+        if zones is None:
+            raise DemandSourceError(f"{self.path}: zone ids need source.zone_file")
+        ids = zone_ids(self.table[self.found[field]])
+        self.reject("missing_zone", np.array([z is None for z in ids], dtype=bool))
+        self.reject("unknown_zone", ~np.isin(ids.astype(str), np.array(zones, dtype=str)))
+        return ids
+
+    def counts(self, field: str) -> np.ndarray:
+        require(self.found, [field], self.path, self.table)
+        value = numbers(self.table[self.found[field]])
+        self.reject("bad_count", ~((value >= 0) & (value <= MAX_COUNT)))
+        return np.nan_to_num(value)
+
+    def slots(
+        self, time_zone: str, time_format: str | None, date: str | None
+    ) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Local day and start second of each row's slot, and whether the rows have days."""
+        found, table = self.found, self.table
+        if "time" in found:
+            day, start, ok = parse_times(table[found["time"]], time_zone, time_format)
+            self.reject("unparseable_time", ~ok)
+            return day, start, True
+        if "hour" not in found:
+            raise DemandSourceError(
+                f"{self.path}: no column for the slot: give a time column (the slot's start) "
+                "or date and hour columns; name them in source.columns"
+            )
+        hour = numbers(table[found["hour"]])
+        good = (hour >= 0) & (hour <= 23) & (hour == np.round(hour))
+        self.reject("unparseable_time", ~good)
+        start = np.nan_to_num(hour) * 3600.0
+        if "date" in found:
+            day, _, ok = parse_times(table[found["date"]], time_zone, "%Y-%m-%d")
+            self.reject("unparseable_time", ~ok)
+            return day, start, True
+        if date is None:
+            raise DemandSourceError(
+                f"{self.path}: its slots are hours of a day without a date; set source.date "
+                "to the day they stand for"
+            )
+        return np.full(len(table), day_number(date), dtype=np.int64), start, False
+
+    def only_days(self, day: np.ndarray, days: tuple[int, int] | None) -> None:
+        if days is not None:
+            self.reject("other_days", (day < days[0]) | (day > days[1]))
+
+
+def _whole(rng: np.random.Generator, count: np.ndarray, path: Path) -> np.ndarray:
+    total = float(np.ceil(count).sum())
+    if total > MAX_DRAWN:
+        raise DemandSourceError(
+            f"{path}: its counts add up to {total:,.0f} requests, more than the {MAX_DRAWN:,} "
+            "that are drawn at once; cut the table to the days needed"
+        )
+    whole = np.floor(count)
+    return (whole + (rng.uniform(size=count.size) < count - whole)).astype(np.int64)
+
+
+def _times(
+    rng: np.random.Generator, day: np.ndarray, start: np.ndarray, slot_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    t = start + rng.uniform(0.0, slot_s, size=start.size)
+    return day + (t // 86_400).astype(np.int64), t % 86_400
+
+
+def read_zone_hours(
+    path: Path,
+    rng: np.random.Generator,
+    zones: tuple[str, ...] | None,
+    time_zone: str,
+    slot_s: float = 3600.0,
+    columns: dict[str, str] | None = None,
+    time_format: str | None = None,
+    date: str | None = None,
+    days: tuple[int, int] | None = None,
+) -> DemandRecords:
+    """A zone-hour table's requests and drop-offs (see the module docstring); ``days`` (first,
+    last local day number) reads only those days."""
+    rows = _Rows(path, "zone-hours", ZONE_HOUR_FIELDS, columns)
+    day, start, has_days = rows.slots(time_zone, time_format, date)
+    zone = rows.zones("zone", zones)
+    pickups = rows.counts("pickups")
+    dropoffs = rows.counts("dropoffs") if "dropoffs" in rows.found else None
+    rows.only_days(day, days)
+    k = rows.keep
+    day, start, zone, pickups = day[k], start[k], zone[k].astype(str), pickups[k]
+    labels = rows.labels[k]
+    n_pick = _whole(rng, pickups, path)
+    weights = dropoffs[k] if dropoffs is not None else pickups
+    slot_key = day * 86_400 + start.astype(np.int64)
+    req_row = np.repeat(np.arange(day.size), n_pick)
+    destination = np.empty(req_row.size, dtype=object)
+    for key in np.unique(slot_key[req_row]) if req_row.size else []:
+        in_slot = np.flatnonzero(slot_key == key)
+        w = weights[in_slot] if weights[in_slot].sum() > 0 else pickups[in_slot]
+        mine = np.flatnonzero(slot_key[req_row] == key)
+        destination[mine] = zone[in_slot][rng.choice(in_slot.size, size=mine.size, p=w / w.sum())]
+    req_day, req_t = _times(rng, day[req_row], start[req_row], slot_s)
+    requests = frame(
+        {
+            "day": req_day,
+            "time_s": req_t,
+            "origin_zone": zone[req_row],
+            "destination_zone": destination,
+            "source_row": labels[req_row],
+        }
+    )
+    drops = None
+    if dropoffs is not None:
+        n_drop = _whole(rng, dropoffs[k], path)
+        drop_row = np.repeat(np.arange(day.size), n_drop)
+        d_day, d_t = _times(rng, day[drop_row], start[drop_row], slot_s)
+        drops = frame({"day": d_day, "time_s": d_t, "zone": zone[drop_row]}, DROPOFF_SCHEMA)
+    order = np.lexsort((requests["time_s"].to_numpy(), requests["day"].to_numpy()))
+    requests = requests.iloc[order].reset_index(drop=True)
+    return DemandRecords(requests=requests, report=rows.report, has_days=has_days, dropoffs=drops)
+
+
+def read_od_matrix(
+    path: Path,
+    rng: np.random.Generator,
+    zones: tuple[str, ...] | None,
+    time_zone: str,
+    slot_s: float = 3600.0,
+    columns: dict[str, str] | None = None,
+    time_format: str | None = None,
+    date: str | None = None,
+    days: tuple[int, int] | None = None,
+) -> DemandRecords:
+    """An OD matrix's requests (see the module docstring)."""
+    rows = _Rows(path, "od-matrix", OD_FIELDS, columns)
+    day, start, has_days = rows.slots(time_zone, time_format, date)
+    origin = rows.zones("origin", zones)
+    destination = rows.zones("destination", zones)
+    count = rows.counts("count")
+    rows.only_days(day, days)
+    k = rows.keep
+    n = _whole(rng, count[k], path)
+    row = np.repeat(np.arange(int(k.sum())), n)
+    req_day, req_t = _times(rng, day[k][row], start[k][row], slot_s)
+    requests = frame(
+        {
+            "day": req_day,
+            "time_s": req_t,
+            "origin_zone": origin[k].astype(str)[row],
+            "destination_zone": destination[k].astype(str)[row],
+            "source_row": rows.labels[k][row],
+        }
+    )
+    order = np.lexsort((requests["time_s"].to_numpy(), requests["day"].to_numpy()))
+    return DemandRecords(
+        requests=requests.iloc[order].reset_index(drop=True),
+        report=rows.report,
+        has_days=has_days,
+    )
+
+
+def expanded_total(records: DemandRecords) -> int:
+    """Requests drawn from the counts (for the limits)."""
+    return len(records.requests) + (0 if records.dropoffs is None else len(records.dropoffs))

@@ -1,0 +1,235 @@
+"""A source's requests on the road network: the window of a run, and each end of a trip on a
+taxi-usable edge (pure but for the seeded draws).
+
+- **The window.** A request appears at its ``time_s`` (its ``earliest_pickup_s`` when that is
+  later) on the run's clock, seconds since local midnight of ``date``; requests before
+  ``begin_s`` or from ``end_s`` on are counted (``before_window``, ``after_window``).
+- **Coordinates** snap by the one rule of trace demand
+  (:func:`rhcsumo.demand.replay.place_points`): a pickup outside the network's area, or
+  farther than ``max_snap_m`` from a taxi-usable edge, is not used (``pickups_outside_network``);
+  such a drop-off goes to the nearest edge at the boundary and is flagged
+  ``dropoff_outside``.
+- **Zones.** A zone id becomes a point drawn on the zone's taxi-usable edges (those whose
+  midpoint is inside it), an edge with probability proportional to its length and a uniform
+  position along it. A drawn destination on the origin's edge is drawn again from the zone's
+  other edges. A zone without a taxi-usable edge gives no request
+  (``origin_zone_without_edges``, ``destination_zone_without_edges``).
+- **Edges** (a SUMO route file) are used as they are, at their given position (clipped to the
+  edge) or the middle; an edge that is not a taxi-usable edge of the network gives no request
+  (``origin_edge_not_in_network``, ``destination_edge_not_in_network``).
+- A request whose two ends are on one edge is dropped (``same_edge_dropped``): a SUMO ride
+  needs two edges.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from rhcsumo.demand.replay import TraceWindow, _request_frame, place_points
+from rhcsumo.demand.sources.schema import DemandRecords, day_label, day_number
+from rhcsumo.demand.synthetic import warn_if_no_requests
+from rhcsumo.errors import DemandSourceError
+from rhcsumo.network.geo import GeoNetwork
+
+
+@dataclass(frozen=True)
+class ZoneEdges:
+    """The taxi-usable edges of each zone (by midpoint) and the cumulative length shares to
+    draw from."""
+
+    names: tuple[str, ...]
+    edges: tuple[np.ndarray, ...]
+
+    @classmethod
+    def of(cls, geo: GeoNetwork, partition) -> ZoneEdges:
+        zone = geo.edge_regions(partition)
+        names = tuple(partition.names)
+        return cls(names, tuple(np.flatnonzero(zone == z) for z in range(len(names))))
+
+    def index(self, ids: np.ndarray) -> np.ndarray:
+        """Zone index of each id (-1 for an unknown one)."""
+        lookup = {name: i for i, name in enumerate(self.names)}
+        return np.array([lookup.get(str(z), -1) for z in ids], dtype=np.int64)
+
+    def draw(
+        self,
+        rng: np.random.Generator,
+        zone: np.ndarray,
+        lengths: np.ndarray,
+        avoid: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """An edge (length-weighted) and a uniform position on it in each zone (-1 where the
+        zone has no edge); with ``avoid``, never that edge where the zone has another."""
+        edge = np.full(zone.size, -1, dtype=np.int64)
+        for z in np.unique(zone[zone >= 0]):
+            rows = np.flatnonzero(zone == z)
+            candidates = self.edges[z]
+            if candidates.size == 0:
+                continue
+            weights = lengths[candidates] / lengths[candidates].sum()
+            edge[rows] = candidates[rng.choice(candidates.size, size=rows.size, p=weights)]
+            if avoid is not None and candidates.size > 1:
+                for i in rows[edge[rows] == avoid[rows]]:
+                    others = candidates[candidates != avoid[i]]
+                    edge[i] = rng.choice(others, p=lengths[others] / lengths[others].sum())
+        pos = np.where(edge >= 0, rng.uniform(size=zone.size) * lengths[np.maximum(edge, 0)], 0.0)
+        return edge, pos
+
+
+def appearance_s(requests: pd.DataFrame, date: str) -> np.ndarray:
+    """When each request appears on the run's clock of ``date``: its time, or its earliest
+    pickup when later."""
+    base = _base(requests, date)
+    time = requests["time_s"].to_numpy()
+    earliest = requests["earliest_pickup_s"].to_numpy()
+    return base + np.where(np.isnan(earliest), time, np.fmax(time, earliest))
+
+
+def _base(requests: pd.DataFrame, date: str) -> np.ndarray:
+    """The run's clock at the local midnight of each request's day."""
+    return (requests["day"].to_numpy() - day_number(date)) * 86_400.0
+
+
+def _end(
+    requests: pd.DataFrame,
+    prefix: str,
+    geo: GeoNetwork,
+    zones: ZoneEdges | None,
+    max_snap_m: float,
+    rng: np.random.Generator,
+    avoid: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Edge, position and inside-flag of one end of each request, and what failed by why."""
+    net = geo.network
+    size = len(requests)
+    edge = np.full(size, -1, dtype=np.int64)
+    pos = np.zeros(size)
+    inside = np.ones(size, dtype=bool)
+    failed: dict[str, np.ndarray] = {}
+    lon = requests[f"{prefix}_lon"].to_numpy()
+    lat = requests[f"{prefix}_lat"].to_numpy()
+    by_xy = np.isfinite(lon) & np.isfinite(lat)
+    if by_xy.any():
+        e, p, ok = place_points(geo, np.column_stack([lon[by_xy], lat[by_xy]]), max_snap_m)
+        edge[by_xy], pos[by_xy], inside[by_xy] = e, p, ok
+    zone_ids = requests[f"{prefix}_zone"].to_numpy()
+    by_zone = ~by_xy & np.array([z is not None for z in zone_ids], dtype=bool)
+    if by_zone.any():
+        if zones is None:
+            raise ValueError("zone ids need the zones' edges")
+        zone = zones.index(zone_ids[by_zone])
+        e, p = zones.draw(rng, zone, net.edge_length_m, None if avoid is None else avoid[by_zone])
+        edge[by_zone], pos[by_zone] = e, p
+        failed["zone_without_edges"] = by_zone & (edge < 0)
+    edge_ids = requests[f"{prefix}_edge"].to_numpy()
+    by_edge = ~by_xy & ~by_zone & np.array([e is not None for e in edge_ids], dtype=bool)
+    if by_edge.any():
+        lookup = {name: i for i, name in enumerate(net.edge_ids)}
+        e = np.array([lookup.get(str(x), -1) for x in edge_ids[by_edge]], dtype=np.int64)
+        length = net.edge_length_m[np.maximum(e, 0)]
+        given = requests[f"{prefix}_pos_m"].to_numpy()[by_edge]
+        p = np.where(np.isnan(given), length / 2, np.clip(np.nan_to_num(given), 0.0, length))
+        edge[by_edge], pos[by_edge] = e, p
+        failed["edge_not_in_network"] = by_edge & (edge < 0)
+    failed["no_location"] = ~by_xy & ~by_zone & ~by_edge
+    return edge, pos, inside, failed
+
+
+def place_requests(
+    records: DemandRecords,
+    geo: GeoNetwork,
+    edge_region: np.ndarray,
+    zones: ZoneEdges | None,
+    date: str,
+    begin_s: float,
+    end_s: float,
+    max_snap_m: float,
+    rng: np.random.Generator,
+) -> TraceWindow:
+    """The requests of a run's window on the network (see the module docstring)."""
+    requests = records.requests
+    appear = appearance_s(requests, date)
+    counts: dict[str, int] = {
+        "source_rows": records.report.rows,
+        "source_rows_not_used": records.report.rejected,
+        "before_window": int((appear < begin_s).sum()),
+        "after_window": int((appear >= end_s).sum()),
+    }
+    window = (appear >= begin_s) & (appear < end_s)
+    requests, appear = requests[window].reset_index(drop=True), appear[window]
+    counts["source_requests_in_window"] = len(requests)
+    origin, origin_pos, inside, failed = _end(requests, "origin", geo, zones, max_snap_m, rng)
+    keep = inside & (origin >= 0)
+    counts["pickups_outside_network"] = int((~inside).sum())
+    for reason, rows in failed.items():
+        counts[f"origin_{reason}"] = int(rows.sum())
+    destination, destination_pos, dest_inside, failed = _end(
+        requests, "destination", geo, zones, max_snap_m, rng, avoid=origin
+    )
+    for reason, rows in failed.items():
+        counts[f"destination_{reason}"] = int((rows & keep).sum())
+    keep &= destination >= 0
+    distinct = destination != origin
+    counts["same_edge_dropped"] = int((keep & ~distinct).sum())
+    keep &= distinct
+    counts["dropoffs_outside_network"] = int((keep & ~dest_inside).sum())
+    frame = _request_frame(
+        geo,
+        appear[keep],
+        origin[keep],
+        origin_pos[keep],
+        destination[keep],
+        destination_pos[keep],
+        edge_region,
+        extra={
+            "dropoff_outside": ~dest_inside[keep],
+            "dropoff_clock_s": (_base(requests, date) + requests["dropoff_s"].to_numpy())[keep],
+            "passengers": requests["passengers"].to_numpy()[keep],
+            "source_row": requests["source_row"].to_numpy()[keep],
+        },
+    )
+    counts = {k: v for k, v in counts.items() if v or not k.startswith(("origin_", "dest"))}
+    counts["requests"] = len(frame)
+    warn_if_no_requests(frame, begin_s, end_s, f"{records.report.format} {records.report.source}")
+    return TraceWindow(frame, counts)
+
+
+def source_requests(
+    demand: Any,
+    rng: np.random.Generator,
+    geo: GeoNetwork,
+    edge_region: np.ndarray,
+    begin_s: float,
+    end_s: float,
+) -> TraceWindow:
+    """The requests of a run's window from ``demand.source`` (a ``RecordsDemandConfig``): the
+    source read for the days the window can touch, then placed (see the module docstring). A
+    date outside every day of the source is a DemandSourceError naming the days it has."""
+    from rhcsumo.demand.sources import read_source, zone_partition
+
+    cfg = demand.source
+    first = day_number(demand.date) + int(begin_s // 86_400) - 1  # a booking the day before
+    last = day_number(demand.date) + int(max(end_s - 1, 0) // 86_400)
+    zones = zone_partition(cfg)
+    records = read_source(cfg, rng, days=(first, last), zones=zones)
+    days = records.days
+    if records.requests.empty or not ((days >= first) & (days <= last)).any():
+        span = (
+            f"its requests run from {day_label(int(days.min()))} to {day_label(int(days.max()))}"
+            if days.size
+            else "it has no request"
+        )
+        raise DemandSourceError(
+            f"demand.date {demand.date} is outside demand.source {cfg.path}: {span}; choose a "
+            "date in that range"
+        )
+    zone_edges = ZoneEdges.of(geo, zones) if zones is not None else None
+    window = place_requests(
+        records, geo, edge_region, zone_edges, demand.date, begin_s, end_s, demand.max_snap_m, rng
+    )
+    window.counts.update({f"source_{k}": v for k, v in records.report.bad.items()})
+    return window
