@@ -117,6 +117,11 @@ def input_checksums(
         for path in [zone_file, *(p for p in siblings if p != zone_file and p.is_file())]:
             key = "regions_zone_file" if path == zone_file else f"regions_zone_file{path.suffix}"
             inputs[key] = _file_entry(path)
+    source = getattr(scenario.demand, "source", None) or scenario.history.source
+    for key in ("path", "zone_file"):
+        path = getattr(source, key, None)
+        if path is not None and path.is_file():
+            inputs[f"demand_source_{key}"] = _file_entry(path)
     from rhcsumo.demand.traces import fingerprint  # lazy: pyarrow
 
     traces = scenario.history.traces

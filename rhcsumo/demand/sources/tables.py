@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rhcsumo.errors import DemandSourceError
+from rhcsumo.errors import DemandSourceError, clip
 
 TEXT_SUFFIXES = (".csv", ".csv.gz", ".txt", ".txt.gz", ".tsv", ".tsv.gz")
 PARQUET_SUFFIXES = (".parquet", ".pq")
@@ -43,7 +43,7 @@ def read_table(path: Path, what: str) -> tuple[pd.DataFrame, np.ndarray]:
     name = path.name.lower()
     try:
         if name.endswith(PARQUET_SUFFIXES):
-            table = pd.read_parquet(path)
+            table = _parquet(path, what)
             labels = np.array([f"{path.name}:row {i + 1}" for i in range(len(table))], dtype=object)
             return table.reset_index(drop=True), labels
         if name.endswith(TEXT_SUFFIXES):
@@ -56,14 +56,22 @@ def read_table(path: Path, what: str) -> tuple[pd.DataFrame, np.ndarray]:
     except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DemandSourceError(f"{what} {path} cannot be read ({first})") from None
-    except Exception as exc:  # pyarrow's errors for a file that is not Parquet
-        if type(exc).__module__.startswith("pyarrow"):
-            raise DemandSourceError(f"{what} {path} is not a Parquet file ({exc})") from None
-        raise
     raise DemandSourceError(
         f"{what} {path}: unknown file type; expected {', '.join(TEXT_SUFFIXES)} or "
         f"{', '.join(PARQUET_SUFFIXES)}"
     )
+
+
+def _parquet(path: Path, what: str) -> pd.DataFrame:
+    try:
+        return pd.read_parquet(path)
+    except Exception as exc:  # pyarrow raises its own errors (and OSError) for a bad file
+        if isinstance(exc, MemoryError):
+            raise
+        reason = str(exc).replace(str(path), path.name).split(". ")[-1].strip()
+        raise DemandSourceError(
+            f"{what} {path} is not a Parquet file, or a damaged one ({clip(reason, quote=False)})"
+        ) from None
 
 
 def find_columns(
