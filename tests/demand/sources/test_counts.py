@@ -91,7 +91,7 @@ def test_zone_hours_without_dropoffs_and_fractional_counts(tmp_path):
 
 def test_hours_of_a_typical_day_need_a_date(tmp_path):
     path = _write(tmp_path, "hour,zone,pickups\n0,A,1\n23,B,2\n24,B,1\n7.5,A,1\n")
-    with pytest.raises(DemandSourceError, match="set source.date"):
+    with pytest.raises(DemandSourceError, match=r"set source.date"):
         read_zone_hours(path, np.random.default_rng(0), ZONES, "UTC")
     records = read_zone_hours(path, np.random.default_rng(0), ZONES, "UTC", date="2024-02-01")
     assert not records.has_days
@@ -121,7 +121,7 @@ def test_od_matrix_counts_per_pair_other_days_and_errors(tmp_path):
     assert ((r.loc[~first, "time_s"] >= 63000) & (r.loc[~first, "time_s"] < 64800)).all()
     assert records.report.bad == {"unknown_zone": 1, "bad_count": 1, "other_days": 1}
     assert records.report.samples["other_days"] == ["table.csv:4"]
-    with pytest.raises(DemandSourceError, match="zone ids need source.zone_file"):
+    with pytest.raises(DemandSourceError, match=r"zone ids need source.zone_file"):
         read_od_matrix(path, np.random.default_rng(0), None, "UTC")
     with pytest.raises(DemandSourceError, match="no column for count"):
         read_od_matrix(

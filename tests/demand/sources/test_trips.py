@@ -13,7 +13,8 @@ from rhcsumo.demand.sources.schema import REQUEST_SCHEMA, day_number
 from rhcsumo.demand.sources.trips import read_trip_records
 from rhcsumo.errors import DemandSourceError
 
-TLC = """VendorID,tpep_pickup_datetime,tpep_dropoff_datetime,passenger_count,PULocationID,DOLocationID
+TLC = """\
+VendorID,tpep_pickup_datetime,tpep_dropoff_datetime,passenger_count,PULocationID,DOLocationID
 2,2024-01-05 17:00:00,2024-01-05 17:20:00,1,132,236
 2,2024-01-05 17:10:00,2024-01-05 17:05:00,1,132,236
 2,not a time,2024-01-05 17:20:00,1,132,236
@@ -112,13 +113,13 @@ def test_parquet_types_naive_and_aware(tmp_path):
 def test_columns_time_format_and_errors(tmp_path):
     text = "start,o_lon,o_lat,d_zone\n05/20/2008 05:03:12 PM,-122.41,37.79,48\n"
     path = _write(tmp_path, text)
-    with pytest.raises(DemandSourceError, match="no column for pickup_time.*start, o_lon"):
+    with pytest.raises(DemandSourceError, match=r"no column for pickup_time.*start, o_lon"):
         read_trip_records(path, "UTC")
     columns = {"pickup_time": "start", "pickup_lon": "o_lon", "pickup_lat": "o_lat"}
     with pytest.raises(DemandSourceError, match="no dropoff location"):
         read_trip_records(path, "UTC", columns=columns)
     columns["dropoff_zone"] = "d_zone"
-    with pytest.raises(DemandSourceError, match="give source.zone_file"):
+    with pytest.raises(DemandSourceError, match=r"give source.zone_file"):
         read_trip_records(path, "UTC", columns=columns)
     records = read_trip_records(
         path, "UTC", columns=columns, zones=ZONES, time_format="%m/%d/%Y %I:%M:%S %p"
