@@ -14,9 +14,10 @@ taxi-usable edge (pure but for the seeded draws).
   position along it. A drawn destination on the origin's edge is drawn again from the zone's
   other edges. A zone without a taxi-usable edge gives no request
   (``origin_zone_without_edges``, ``destination_zone_without_edges``).
-- **Edges** (a SUMO route file) are used as they are, at their given position (clipped to the
-  edge) or the middle; an edge that is not a taxi-usable edge of the network gives no request
-  (``origin_edge_not_in_network``, ``destination_edge_not_in_network``).
+- **Edges** (a SUMO route file) are used as they are, at their given position (a negative one
+  from the edge's end, as in SUMO; clipped to the edge) or the middle; an edge that is not a
+  taxi-usable edge of the network gives no request (``origin_edge_not_in_network``,
+  ``destination_edge_not_in_network``).
 - A request whose two ends are on one edge is dropped (``same_edge_dropped``): a SUMO ride
   needs two edges.
 """
@@ -132,6 +133,7 @@ def _end(
         e = np.array([lookup.get(str(x), -1) for x in edge_ids[by_edge]], dtype=np.int64)
         length = net.edge_length_m[np.maximum(e, 0)]
         given = requests[f"{prefix}_pos_m"].to_numpy()[by_edge]
+        given = np.where(given < 0, length + given, given)  # SUMO: negative from the end
         p = np.where(np.isnan(given), length / 2, np.clip(np.nan_to_num(given), 0.0, length))
         edge[by_edge], pos[by_edge] = e, p
         failed["edge_not_in_network"] = by_edge & (edge < 0)

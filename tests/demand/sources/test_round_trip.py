@@ -79,3 +79,18 @@ def test_trace_requests_round_trip_through_trip_records(exported, suffix):
     )
     assert inputs.demand_source == "records"
     assert inputs.counts["source_rows_not_used"] == 0
+
+
+def test_trace_requests_round_trip_through_sumo_persons(exported):
+    from rhcsumo.demand.sources.export import write_sumo_persons
+
+    folder, trace_requests = exported
+    routes = folder / "trace-persons.rou.xml"
+    write_sumo_persons(trace_requests, routes)
+    source = f"{{format: sumo-routes, path: {routes}, date: {DATE}}}"
+    path = _scenario(folder, f"{{kind: records, date: {DATE}, source: {source}}}", "persons")
+    inputs = prepare_inputs(load_scenario(path), SF_NET)
+    columns = REQUEST_COLUMNS  # a route file has edges: no drop-off is outside the network
+    pd.testing.assert_frame_equal(
+        inputs.requests[columns], trace_requests[columns], check_exact=True
+    )
