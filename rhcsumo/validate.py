@@ -56,6 +56,10 @@ def validate_command(args: argparse.Namespace) -> int:
         + (f" ({empty} without a taxi-usable edge)" if empty else "")
         + f", {inputs.network.n_edges} taxi-usable edges"
     )
+    if inputs.demand_source == "records":
+        from rhcsumo.demand.sources.placement import counts_line
+
+        print(counts_line(inputs.counts))
     for line in model.lines[:1]:
         print(line)
     print(f"estimated: {summary(road_estimates(scenario))}")

@@ -235,3 +235,24 @@ def source_requests(
     )
     window.counts.update({f"source_{k}": v for k, v in records.report.bad.items()})
     return window
+
+
+def counts_line(counts: dict[str, int]) -> str:
+    """One line of what became of a source's rows in a run's window (for ``validate``)."""
+    reasons = {k[len("source_") :]: v for k, v in counts.items() if k.startswith("source_")}
+    rows, unused = reasons.pop("rows", 0), reasons.pop("rows_not_used", 0)
+    in_window = reasons.pop("requests_in_window", 0)
+    why = ", ".join(f"{k} {v:,}" for k, v in reasons.items() if v)
+    skip = ("requests", "requests_outside_regions", "before_window", "after_window")
+    lost = ", ".join(
+        f"{k} {v:,}"
+        for k, v in counts.items()
+        if v and not k.startswith("source_") and k not in skip
+    )
+    return (
+        f"demand source: {rows:,} rows, {unused:,} not used"
+        + (f" ({why})" if why else "")
+        + f"; requests: {counts.get('before_window', 0):,} before the window, "
+        + f"{counts.get('after_window', 0):,} after it, {in_window:,} in it"
+        + (f" ({lost})" if lost else "")
+    )
