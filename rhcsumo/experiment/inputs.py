@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rhcsumo.config.dispatchers import RHC_KINDS, dispatcher_label
+from rhcsumo.config.dispatchers import PLANNING_KINDS, RHC_KINDS, dispatcher_label
 from rhcsumo.config.limits import MAX_REQUESTS
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.demand.forecast import model_forecast, poisson_forecast, true_mobility
@@ -27,6 +27,7 @@ from rhcsumo.errors import (
     TracesMissingError,
     TraceWindowError,
 )
+from rhcsumo.network.geo import PlainNetwork, has_projection
 from rhcsumo.network.regions import Partition
 from rhcsumo.network.road import RoadNetwork, edges_by_region, load_network
 
@@ -106,6 +107,8 @@ def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
         # the generated file is a temporary one: name the key that made it
         text = str(exc).replace(str(network_file), "the network of network.generator")
         raise NetworkError(text) from None
+    if scenario.demand.kind == "records" and not has_projection(network):
+        return _plain_records_inputs(scenario, network)
     if scenario.demand.kind != "poisson":
         return _geo_inputs(scenario, network)
     if scenario.regions.kind != "grid":
@@ -135,6 +138,50 @@ def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
         demand.rates(partition.n), region_edges, demand.destination, int(scenario.dispatch.period_s)
     )
     return dataclasses.replace(inputs, forecast=forecast)
+
+
+def _plain_records_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
+    """A SUMO route file's requests on a network without a geo-projection: regions are the
+    x-y grid (as for Poisson demand); what needs lon/lat (zones, coordinates, a forecast
+    learned over lon/lat regions) is refused."""
+    from rhcsumo.demand.sources.placement import source_requests
+
+    demand, sim = scenario.demand, scenario.simulation
+    fix = "use a network built from OpenStreetMap with build-network"
+    if demand.source.format != "sumo-routes":
+        raise ConfigError(
+            f"demand.source format {demand.source.format} places requests by lon/lat or zone, "
+            f"and network {network.path.name} has no geo-projection; {fix}, or a SUMO route file"
+        )
+    if scenario.regions.kind != "grid":
+        raise ConfigError(
+            f"regions.{scenario.regions.kind} is in lon/lat, and network {network.path.name} "
+            f"has no geo-projection; split it with regions.grid, or {fix}"
+        )
+    planning = [d.kind for d in scenario.dispatchers if d.kind in PLANNING_KINDS]
+    if planning:
+        raise ConfigError(
+            f"{', '.join(planning)} forecasts with a model learned over lon/lat regions, and "
+            f"network {network.path.name} has no geo-projection; {fix}"
+        )
+    partition = network.partition(scenario.regions.rows, scenario.regions.cols)
+    region_edges = edges_by_region(network, partition)
+    _warn_empty(region_edges)
+    edge_region = np.full(network.n_edges, -1, dtype=np.int64)
+    for j, edges in enumerate(region_edges):
+        edge_region[edges] = j
+    window = source_requests(
+        demand,
+        np.random.default_rng([sim.seed, SEED_STREAM_DEMAND]),
+        PlainNetwork(network),
+        edge_region,
+        sim.begin_s,
+        sim.end_s,
+    )
+    window = _scaled(window, demand.scale, sim.seed)
+    return _with_placed_fleet(
+        scenario, network, partition, region_edges, window.requests, "records", window.counts
+    )
 
 
 def load_checked_model(regions_scenario: Scenario, lonlat: Any) -> Any:

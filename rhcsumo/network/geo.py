@@ -36,8 +36,23 @@ class Snapped:
     pos_m: np.ndarray
 
 
+def has_projection(network: RoadNetwork) -> bool:
+    """Whether the network has a geo-projection (lon/lat can be placed on it)."""
+    return bool(read_sumolib_net(network.path).hasGeoProj())
+
+
+@dataclass(frozen=True)
+class PlainNetwork:
+    """A network without a geo-projection, where requests come on its own edges only."""
+
+    network: RoadNetwork
+    projected = False
+
+
 class GeoNetwork:
     """A geo-referenced network: projection, lon/lat boundary and snapping of points to edges."""
+
+    projected = True
 
     def __init__(self, network: RoadNetwork) -> None:
         self.network = network

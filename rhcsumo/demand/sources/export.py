@@ -46,13 +46,13 @@ def write_sumo_persons(requests: pd.DataFrame, path: Path) -> None:
     rows = requests.sort_values("time_s", kind="stable")
     for row in rows.itertuples(index=False):
         lines.append(
-            f"    <person id={quoteattr(str(row.request_id))} depart=\"{row.time_s!r}\" "
-            f"departPos=\"{float(row.origin_pos_m)!r}\">"
+            f'    <person id={quoteattr(str(row.request_id))} depart="{row.time_s!r}" '
+            f'departPos="{float(row.origin_pos_m)!r}">'
         )
         lines.append(
             f"        <ride from={quoteattr(str(row.origin_edge))} "
             f"to={quoteattr(str(row.destination_edge))} "
-            f"arrivalPos=\"{float(row.destination_pos_m)!r}\" lines=\"taxi\"/>"
+            f'arrivalPos="{float(row.destination_pos_m)!r}" lines="taxi"/>'
         )
         lines.append("    </person>")
     lines.append("</routes>")

@@ -301,9 +301,7 @@ def learn_from_source(
     }
     info = {**model.info, "source": {"rows": records.report.rows, "format": cfg.source.format}}
     model = type(model)(**{**model.__dict__, "info": info})
-    return LearnResult(
-        model=model, summary=summary, by_hour=pd.DataFrame(), trips=records.requests
-    )
+    return LearnResult(model=model, summary=summary, by_hour=pd.DataFrame(), trips=records.requests)
 
 
 def _weekend(days: np.ndarray) -> np.ndarray:

@@ -17,7 +17,8 @@ taxi-usable edge (pure but for the seeded draws).
 - **Edges** (a SUMO route file) are used as they are, at their given position (a negative one
   from the edge's end, as in SUMO; clipped to the edge) or the middle; an edge that is not a
   taxi-usable edge of the network gives no request (``origin_edge_not_in_network``,
-  ``destination_edge_not_in_network``).
+  ``destination_edge_not_in_network``). On a network without a geo-projection only edges can
+  be placed (a lon/lat end is ``lonlat_without_projection``).
 - A request whose two ends are on one edge is dropped (``same_edge_dropped``): a SUMO ride
   needs two edges.
 """
@@ -34,7 +35,7 @@ from rhcsumo.demand.replay import TraceWindow, _request_frame, place_points
 from rhcsumo.demand.sources.schema import DemandRecords, day_label, day_number
 from rhcsumo.demand.synthetic import warn_if_no_requests
 from rhcsumo.errors import DemandSourceError
-from rhcsumo.network.geo import GeoNetwork
+from rhcsumo.network.geo import GeoNetwork, PlainNetwork
 
 
 @dataclass(frozen=True)
@@ -114,7 +115,9 @@ def _end(
     lon = requests[f"{prefix}_lon"].to_numpy()
     lat = requests[f"{prefix}_lat"].to_numpy()
     by_xy = np.isfinite(lon) & np.isfinite(lat)
-    if by_xy.any():
+    if by_xy.any() and not geo.projected:  # a network without lon/lat: edges only
+        failed["lonlat_without_projection"] = by_xy.copy()
+    elif by_xy.any():
         e, p, ok = place_points(geo, np.column_stack([lon[by_xy], lat[by_xy]]), max_snap_m)
         edge[by_xy], pos[by_xy], inside[by_xy] = e, p, ok
     zone_ids = requests[f"{prefix}_zone"].to_numpy()
@@ -203,7 +206,7 @@ def place_requests(
 def source_requests(
     demand: Any,
     rng: np.random.Generator,
-    geo: GeoNetwork,
+    geo: GeoNetwork | PlainNetwork,
     edge_region: np.ndarray,
     begin_s: float,
     end_s: float,
@@ -228,6 +231,11 @@ def source_requests(
         raise DemandSourceError(
             f"demand.date {demand.date} is outside demand.source {cfg.path}: {span}; choose a "
             "date in that range"
+        )
+    if zones is not None and not geo.projected:
+        raise DemandSourceError(
+            f"demand.source {cfg.path}: zones are lon/lat polygons, and the network has no "
+            "geo-projection to place them on; use a network built with build-network"
         )
     zone_edges = ZoneEdges.of(geo, zones) if zones is not None else None
     window = place_requests(
