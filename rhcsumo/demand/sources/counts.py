@@ -159,6 +159,36 @@ def _whole(rng: np.random.Generator, count: np.ndarray, path: Path) -> np.ndarra
     return (whole + (rng.uniform(size=count.size) < count - whole)).astype(np.int64)
 
 
+def _draw_in_slot(
+    rng: np.random.Generator,
+    slot_key: np.ndarray,
+    weights: np.ndarray,
+    fallback: np.ndarray,
+    req_row: np.ndarray,
+) -> np.ndarray:
+    """For each request (the row ``req_row`` it comes from), a row of the same slot drawn in
+    proportion to ``weights``, or to ``fallback`` in a slot whose weights are all zero: one
+    cumulative sum over the rows sorted by slot, and a uniform point in the slot's span."""
+    if req_row.size == 0:
+        return req_row
+    order = np.argsort(slot_key, kind="stable")
+    keys = slot_key[order]
+    starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])  # first sorted row per slot
+    slot_of = np.cumsum(np.r_[True, keys[1:] != keys[:-1]]) - 1  # slot of each sorted row
+    ends = np.r_[starts[1:], keys.size] - 1
+    use = np.add.reduceat(weights[order], starts) > 0
+    w = np.where(use[slot_of], weights[order], fallback[order]).astype(float)
+    cum = np.cumsum(w)
+    span = np.add.reduceat(w, starts)
+    base = cum[ends] - span  # the cumulative weight before each slot
+    position = np.empty(order.size, dtype=np.int64)
+    position[order] = np.arange(order.size)
+    slot = slot_of[position[req_row]]
+    target = base[slot] + rng.uniform(size=req_row.size) * span[slot]
+    drawn = np.searchsorted(cum, target, side="right")
+    return order[np.clip(drawn, starts[slot], ends[slot])]
+
+
 def _times(
     rng: np.random.Generator, day: np.ndarray, start: np.ndarray, slot_s: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -192,12 +222,7 @@ def read_zone_hours(
     weights = dropoffs[k] if dropoffs is not None else pickups
     slot_key = day * 86_400 + start.astype(np.int64)
     req_row = np.repeat(np.arange(day.size), n_pick)
-    destination = np.empty(req_row.size, dtype=object)
-    for key in np.unique(slot_key[req_row]) if req_row.size else []:
-        in_slot = np.flatnonzero(slot_key == key)
-        w = weights[in_slot] if weights[in_slot].sum() > 0 else pickups[in_slot]
-        mine = np.flatnonzero(slot_key[req_row] == key)
-        destination[mine] = zone[in_slot][rng.choice(in_slot.size, size=mine.size, p=w / w.sum())]
+    destination = zone[_draw_in_slot(rng, slot_key, weights, pickups, req_row)]
     req_day, req_t = _times(rng, day[req_row], start[req_row], slot_s)
     requests = frame(
         {

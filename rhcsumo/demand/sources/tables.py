@@ -44,15 +44,13 @@ def read_table(path: Path, what: str) -> tuple[pd.DataFrame, np.ndarray]:
     try:
         if name.endswith(PARQUET_SUFFIXES):
             table = _parquet(path, what)
-            labels = np.array([f"{path.name}:row {i + 1}" for i in range(len(table))], dtype=object)
-            return table.reset_index(drop=True), labels
+            return table.reset_index(drop=True), _labels(f"{path.name}:row ", len(table), 1)
         if name.endswith(TEXT_SUFFIXES):
             sep = "\t" if ".tsv" in name else ","
             table = pd.read_csv(
                 path, sep=sep, dtype=str, keep_default_na=False, skipinitialspace=True
             )
-            labels = np.array([f"{path.name}:{i + 2}" for i in range(len(table))], dtype=object)
-            return table, labels
+            return table, _labels(f"{path.name}:", len(table), 2)
     except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DemandSourceError(f"{what} {path} cannot be read ({first})") from None
@@ -60,6 +58,12 @@ def read_table(path: Path, what: str) -> tuple[pd.DataFrame, np.ndarray]:
         f"{what} {path}: unknown file type; expected {', '.join(TEXT_SUFFIXES)} or "
         f"{', '.join(PARQUET_SUFFIXES)}"
     )
+
+
+def _labels(prefix: str, count: int, first: int) -> np.ndarray:
+    """``prefix`` and the row's number, for ``count`` rows from ``first`` (an object array)."""
+    numbers = pd.Series(np.arange(first, first + count)).astype(str)
+    return (prefix + numbers).to_numpy(dtype=object)
 
 
 def _parquet(path: Path, what: str) -> pd.DataFrame:
@@ -126,22 +130,25 @@ def numbers(values: pd.Series) -> np.ndarray:
 
 def zone_ids(values: pd.Series) -> np.ndarray:
     """Zone ids as text (a whole number written ``132.0`` is ``132``, as zone files name it);
-    empty cells are None."""
-    out = np.empty(len(values), dtype=object)
-    for i, value in enumerate(values.tolist()):
-        if value is None or (isinstance(value, float) and np.isnan(value)):
-            out[i] = None
-            continue
-        if isinstance(value, (int, np.integer)):
-            out[i] = str(int(value))
-            continue
-        text = str(value).strip()
-        try:
-            number = float(text)
-            out[i] = str(int(number)) if number.is_integer() and abs(number) < 1e15 else text
-        except ValueError:
-            out[i] = text or None
-    return out
+    empty cells are None. Each distinct value is converted once."""
+    codes, uniques = pd.factorize(values, use_na_sentinel=True)
+    converted = np.array([_zone_id(u) for u in uniques] + [None], dtype=object)
+    return converted[codes]  # code -1 (a missing cell) takes the trailing None
+
+
+def _zone_id(value: Any) -> str | None:
+    if value is None or (isinstance(value, float) and np.isnan(value)):
+        return None
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    text = str(value).strip()
+    try:
+        number = float(text)
+    except ValueError:
+        return text or None
+    if not np.isfinite(number):
+        return text
+    return str(int(number)) if number.is_integer() and abs(number) < 1e15 else text
 
 
 def parse_times(
@@ -172,17 +179,20 @@ def _wall_seconds(values: pd.Series, time_zone: str, time_format: str | None) ->
         if getattr(parsed.dt, "tz", None) is not None:
             parsed = parsed.dt.tz_convert(time_zone).dt.tz_localize(None)
         return _seconds(parsed)
-    numeric = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float, na_value=np.nan)
-    is_number = np.isfinite(numeric)
-    out[is_number] = _from_unix(numeric[is_number], time_zone)
-    rest = ~is_number & (text != "").to_numpy()
-    aware = rest & text.str.contains(_OFFSET).to_numpy()
-    naive = rest & ~aware
+    given = (text != "").to_numpy()
+    aware = given & text.str.contains(_OFFSET).to_numpy()
+    naive = given & ~aware
     if naive.any():
         out[naive] = _seconds(pd.to_datetime(text[naive], errors="coerce", format="ISO8601"))
     if aware.any():
         stamps = pd.to_datetime(text[aware], errors="coerce", utc=True, format="ISO8601")
         out[aware] = _seconds(stamps.dt.tz_convert(time_zone).dt.tz_localize(None))
+    # what is no date-time may be Unix seconds (a plain number is no ISO 8601 date-time, but
+    # an 8-digit one reads as a basic-format date, 20080520)
+    rest = given & np.isnan(out)
+    if rest.any():
+        numeric = pd.to_numeric(text[rest], errors="coerce").to_numpy(dtype=float, na_value=np.nan)
+        out[rest] = _from_unix(numeric, time_zone)
     return out
 
 

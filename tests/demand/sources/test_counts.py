@@ -137,3 +137,18 @@ def test_a_table_too_big_to_draw_is_refused(tmp_path, monkeypatch):
     path = _write(tmp_path, "time,zone,pickups\n2024-01-05 17:00,A,60\n2024-01-05 18:00,B,41\n")
     with pytest.raises(DemandSourceError, match="add up to 101 requests, more than the 100"):
         read_zone_hours(path, np.random.default_rng(0), ZONES, "UTC")
+
+
+def test_destinations_are_drawn_within_their_slot_by_weight():
+    slot = np.array([7, 3, 7, 3, 9, 7])
+    weights = np.array([1.0, 0.0, 3.0, 0.0, 0.0, 0.0])  # slot 3 and 9: no drop-offs
+    fallback = np.array([5.0, 1.0, 5.0, 3.0, 2.0, 5.0])
+    rows = np.repeat(np.arange(6), 20_000)
+    drawn = counts._draw_in_slot(np.random.default_rng(2), slot, weights, fallback, rows)
+    assert (slot[drawn] == slot[rows]).all()
+    assert not np.isin(drawn[slot[rows] == 7], [5]).any()  # zero weight, never drawn
+    in7 = drawn[slot[rows] == 7]
+    assert (in7 == 2).mean() == pytest.approx(0.75, abs=0.01)
+    in3 = drawn[slot[rows] == 3]  # all-zero weights: the fallback, 1 : 3
+    assert (in3 == 3).mean() == pytest.approx(0.75, abs=0.01)
+    assert (drawn[slot[rows] == 9] == 4).all()
