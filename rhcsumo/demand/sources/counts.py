@@ -79,7 +79,7 @@ OD_FIELDS: dict[str, tuple[str, ...]] = {
     "count": ("count", "trips", "flow", "demand"),
 }
 MAX_COUNT = 1_000_000
-MAX_DRAWN = 20_000_000  # requests drawn from one table at once (a few GB at most)
+MAX_DRAWN = 10_000_000  # requests drawn from one table at once (about 5 GB)
 
 
 class _Rows:

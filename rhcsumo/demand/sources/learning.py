@@ -38,7 +38,10 @@ from rhcsumo.errors import DemandSourceError
 
 def source_fingerprint(cfg: Any) -> dict[str, Any]:
     """What a learned model depends on of the source: its files' names, sizes and SHA-256."""
-    out: dict[str, Any] = {"source": cfg.model_dump(mode="json", exclude={"path", "zone_file"})}
+    out: dict[str, Any] = {
+        "source": cfg.model_dump(mode="json", exclude={"path", "zone_file"}),
+        "code": _code_fingerprint(),
+    }
     for key in ("path", "zone_file"):
         path = getattr(cfg, key)
         if path is None:
@@ -48,6 +51,18 @@ def source_fingerprint(cfg: Any) -> dict[str, Any]:
         digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
         out[key] = {"name": path.name, "bytes": path.stat().st_size, "sha256": digest}
     return out
+
+
+def _code_fingerprint() -> str:
+    """SHA-256 of the readers' and the placement's source: a change to them is a new model."""
+    import inspect
+    import sys
+
+    from rhcsumo.demand.sources import counts, placement, sumo_routes, tables, trips
+
+    modules = (counts, placement, sumo_routes, tables, trips, sys.modules[__name__])
+    text = "".join(inspect.getsource(module) for module in modules)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def select_days(records: DemandRecords, min_share: float) -> tuple[np.ndarray, dict[str, str]]:

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from rhcsumo.config.limits import MAX_REQUESTS
 from rhcsumo.demand.replay import TraceWindow, _request_frame, place_points
 from rhcsumo.demand.sources.schema import DemandRecords, day_label, day_number
 from rhcsumo.demand.synthetic import warn_if_no_requests
@@ -242,6 +243,11 @@ def source_requests(
         records, geo, edge_region, zone_edges, demand.date, begin_s, end_s, demand.max_snap_m, rng
     )
     window.counts.update({f"source_{k}": v for k, v in records.report.bad.items()})
+    if len(window.requests) > MAX_REQUESTS:
+        raise DemandSourceError(
+            f"demand.source {cfg.path} gives {len(window.requests):,} requests in the window, "
+            f"more than the limit of {MAX_REQUESTS:,}; shorten the window"
+        )
     return window
 
 
