@@ -101,6 +101,7 @@ class SourceReport:
     bad: dict[str, int] = field(default_factory=dict)
     samples: dict[str, list[str]] = field(default_factory=dict)
     columns: dict[str, str] = field(default_factory=dict)  # schema field -> the file's column
+    notes: dict[str, int] = field(default_factory=dict)  # rows used with an assumption, by why
 
     @property
     def rejected(self) -> int:
@@ -126,6 +127,8 @@ class SourceReport:
         ]
         for reason, count in sorted(self.bad.items(), key=lambda kv: -kv[1]):
             out.append(f"  {reason}: {count:,} (e.g. {', '.join(self.samples.get(reason, []))})")
+        for note, count in self.notes.items():
+            out.append(f"  used, {note}: {count:,}")
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -137,6 +140,7 @@ class SourceReport:
             "not_used": dict(self.bad),
             "samples": {k: list(v) for k, v in self.samples.items()},
             "columns": dict(self.columns),
+            "notes": dict(self.notes),
         }
 
 

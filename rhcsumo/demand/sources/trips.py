@@ -11,7 +11,8 @@ Fields, with the column names tried by default (``source.columns`` names others)
   ``pickup_centroid_longitude``/``..._latitude``) or ``pickup_zone`` (``PULocationID``,
   ``pickup_zone_id``, ``pickup_community_area``); the destination alike with ``dropoff_``
   (``DOLocationID``, ...). Coordinates are used when both columns are there;
-- ``passengers``: ``passengers``, ``passenger_count`` (an empty cell is one passenger);
+- ``passengers``: ``passengers``, ``passenger_count`` (an empty cell or 0, as the TLC records
+  a count nobody keyed in, is one passenger, counted in the report's notes);
 - ``earliest_pickup``: ``earliest_pickup``, ``earliest_pickup_time``.
 
 A row is not used, and is counted with ``file:line`` samples, when its
@@ -23,7 +24,7 @@ A row is not used, and is counted with ``file:line`` samples, when its
   "no fix");
 - ``missing_zone`` / ``unknown_zone``: zone id is empty / not in the zone file (the TLC's 264
   and 265, "Unknown" and "Outside of NYC", are not in its zone file);
-- ``bad_passengers``: passenger count is not a whole number from 1 to 100.
+- ``bad_passengers``: passenger count is not a whole number from 0 to 100.
 """
 
 from __future__ import annotations
@@ -136,10 +137,12 @@ def read_trip_records(
     if "passengers" in found:
         cells = table[found["passengers"]]
         count = numbers(cells)
-        empty = ~_given(cells)
-        good = empty | ((count >= 1) & (count <= MAX_PASSENGERS) & (count == np.round(count)))
+        unknown = ~_given(cells) | (count == 0)  # the TLC records 0 when nobody keyed it in
+        good = unknown | ((count >= 1) & (count <= MAX_PASSENGERS) & (count == np.round(count)))
         reject("bad_passengers", ~good)
-        out["passengers"] = np.where(empty | ~good, 1, np.nan_to_num(count)).astype(np.int64)
+        if (unknown & keep).any():
+            report.notes["passengers_unknown_taken_as_1"] = int((unknown & keep).sum())
+        out["passengers"] = np.where(unknown | ~good, 1, np.nan_to_num(count)).astype(np.int64)
     out["source_row"] = labels
     requests = frame({k: v[keep] for k, v in out.items()})
     return DemandRecords(requests=requests, report=report)

@@ -38,27 +38,28 @@ def test_tlc_zone_records_with_every_bad_row_counted(tmp_path):
     records = read_trip_records(_write(tmp_path, TLC), "America/New_York", zones=ZONES)
     r, report = records.requests, records.report
     assert dict(r.dtypes.astype(str)) == REQUEST_SCHEMA
-    assert report.rows == 9 and len(r) == 3
+    assert report.rows == 9 and len(r) == 4
     assert report.bad == {
         "unparseable_time": 1,
         "dropoff_before_pickup": 1,
-        "bad_passengers": 2,
+        "bad_passengers": 1,
         "missing_zone": 1,
         "unknown_zone": 1,
     }
+    assert report.notes == {"passengers_unknown_taken_as_1": 2}  # a 0 and an empty cell
     assert report.samples["unparseable_time"] == ["trips.csv:4"]
     assert report.samples["dropoff_before_pickup"] == ["trips.csv:3"]
-    assert report.samples["bad_passengers"] == ["trips.csv:5", "trips.csv:9"]
+    assert report.samples["bad_passengers"] == ["trips.csv:9"]  # 2.5 persons
     assert report.samples["unknown_zone"] == ["trips.csv:6"]  # 264: the TLC's "Unknown"
     assert report.samples["missing_zone"] == ["trips.csv:8"]
     assert report.columns["pickup_time"] == "tpep_pickup_datetime"
-    assert list(r["origin_zone"]) == ["132", "132", "236"]  # 132.0 is zone 132
-    assert list(r["passengers"]) == [1, 1, 3]  # an empty cell is one passenger
+    assert list(r["origin_zone"]) == ["132", "132", "132", "236"]  # 132.0 is zone 132
+    assert list(r["passengers"]) == [1, 1, 1, 3]  # 0 and an empty cell are one passenger
     assert (r["day"] == day_number("2024-01-05")).all()
-    assert list(r["time_s"]) == [61200.0, 85800.0, 64800.0]  # the wall clock as written
-    assert list(r["dropoff_s"]) == [62400.0, 87600.0, 66600.0]  # past midnight: > 86400
+    assert list(r["time_s"]) == [61200.0, 61200.0, 85800.0, 64800.0]  # the wall clock
+    assert list(r["dropoff_s"]) == [62400.0, 62400.0, 87600.0, 66600.0]  # past midnight
     assert r["origin_lon"].isna().all() and r["origin_edge"].isna().all()
-    assert list(r["source_row"]) == ["trips.csv:2", "trips.csv:7", "trips.csv:10"]
+    assert list(r["source_row"]) == ["trips.csv:2", "trips.csv:5", "trips.csv:7", "trips.csv:10"]
 
 
 def test_coordinates_with_offsets_unix_seconds_and_bad_coordinates(tmp_path):
