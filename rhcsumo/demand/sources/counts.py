@@ -3,7 +3,8 @@ slice, read into the schema by drawing the counted requests (seeded).
 
 **The slot of a row** is either a ``time`` column (the slot's start, a date-time), or ``date``
 and ``hour`` columns, or only ``hour`` (0-23, a table of a typical day: its rows are of
-``source.date``, and the source has no days). A slot lasts ``slot_s`` (default 3600 s).
+``source.date``, and the source has no days). A slot lasts ``slot_s`` (default 3600 s), which
+must be 3600 with an ``hour`` column.
 
 **Zone-hour tables** (``zone-hours``): ``zone``, ``pickups`` and optionally ``dropoffs`` per
 slot. Each pickup becomes a request at a uniform time in its slot from its zone; its
@@ -20,9 +21,9 @@ its fraction. Default columns (``source.columns`` names others): ``time`` (``slo
 ``datetime``, ``hour_start``, ``start_time``, ``interval_start``, ``pickup_hour``), ``date``,
 ``hour``; zone-hours: ``zone`` (``zone_id``, ``LocationID``, ``PULocationID``,
 ``community_area``, ``taz``), ``pickups`` (``pickup_count``, ``trips``, ``count``, ``rides``),
-``dropoffs`` (``dropoff_count``); OD: ``origin`` (``origin_zone``, ``from_zone``,
-``PULocationID``), ``destination`` (``destination_zone``, ``to_zone``, ``DOLocationID``),
-``count`` (``trips``, ``flow``, ``demand``).
+``dropoffs`` (``dropoff_count``; an empty cell is 0, noted in the report); OD: ``origin``
+(``origin_zone``, ``from_zone``, ``PULocationID``), ``destination`` (``destination_zone``,
+``to_zone``, ``DOLocationID``), ``count`` (``trips``, ``flow``, ``demand``).
 
 A row is not used, counted with ``file:line`` samples, when its ``unparseable_time`` (time,
 date or hour not readable, an hour not a whole number 0-23), ``missing_zone``,
@@ -44,7 +45,8 @@ from rhcsumo.demand.sources.schema import (
     frame,
 )
 from rhcsumo.demand.sources.tables import (
-    find_columns,
+    given,
+    match_zones,
     numbers,
     parse_times,
     read_table,
@@ -87,61 +89,77 @@ class _Rows:
 
     def __init__(self, path: Path, fmt: str, fields: dict, columns: dict | None) -> None:
         self.path = path
-        self.table, self.labels = read_table(path, fmt)
-        self.found = find_columns(self.table, fields, columns or {}, path)
+        t = read_table(path, fmt, fields, columns or {})
+        self.table, self.labels, self.found, self.names = t.frame, t.labels, t.found, t.names
         self.report = SourceReport(
             source=str(path), format=fmt, rows=len(self.table), columns=self.found
         )
         self.keep = np.ones(len(self.table), dtype=bool)
 
     def reject(self, reason: str, bad: np.ndarray) -> None:
-        bad = bad & self.keep
+        bad = np.asarray(bad, dtype=bool) & self.keep
         self.report.add(reason, self.labels[bad])
         self.keep[bad] = False
 
     def zones(self, field: str, zones: tuple[str, ...] | None) -> np.ndarray:
-        require(self.found, [field], self.path, self.table)
+        require(self.found, [field], self.path, self.names)
         if zones is None:
             raise DemandSourceError(f"{self.path}: zone ids need source.zone_file")
-        ids = zone_ids(self.table[self.found[field]])
+        ids = match_zones(zone_ids(self.table[self.found[field]]), zones)
         self.reject("missing_zone", np.array([z is None for z in ids], dtype=bool))
         self.reject("unknown_zone", ~np.isin(ids.astype(str), np.array(zones, dtype=str)))
         return ids
 
-    def counts(self, field: str) -> np.ndarray:
-        require(self.found, [field], self.path, self.table)
-        value = numbers(self.table[self.found[field]])
+    def counts(self, field: str, optional: bool = False) -> np.ndarray:
+        """A count column; in an ``optional`` one (drop-offs) an empty cell is 0, noted."""
+        require(self.found, [field], self.path, self.names)
+        cells = self.table[self.found[field]]
+        value = numbers(cells)
+        if optional:
+            empty = ~given(cells)
+            if (empty & self.keep).any():
+                self.report.notes[f"{field}_empty_taken_as_0"] = int((empty & self.keep).sum())
+            value = np.where(empty, 0.0, value)
         self.reject("bad_count", ~((value >= 0) & (value <= MAX_COUNT)))
         return np.nan_to_num(value)
 
     def slots(
-        self, time_zone: str, time_format: str | None, date: str | None
+        self, time_zone: str, time_format: str | None, date: str | None, slot_s: float
     ) -> tuple[np.ndarray, np.ndarray, bool]:
         """Local day and start second of each row's slot, and whether the rows have days."""
         found, table = self.found, self.table
         if "time" in found:
-            day, start, ok = parse_times(table[found["time"]], time_zone, time_format)
+            day, start, ok, _ = parse_times(table[found["time"]], time_zone, time_format)
             self.reject("unparseable_time", ~ok)
+            self.report.span(day[ok])
             return day, start, True
         if "hour" not in found:
             raise DemandSourceError(
                 f"{self.path}: no column for the slot: give a time column (the slot's start) "
                 "or date and hour columns; name them in source.columns"
             )
+        if slot_s != 3600:
+            raise DemandSourceError(
+                f"{self.path}: an hour column gives slots of an hour, but source.slot_s is "
+                f"{slot_s:g} s; set slot_s: 3600, or give each slot's start in a time column"
+            )
         hour = numbers(table[found["hour"]])
         good = (hour >= 0) & (hour <= 23) & (hour == np.round(hour))
         self.reject("unparseable_time", ~good)
         start = np.nan_to_num(hour) * 3600.0
         if "date" in found:
-            day, _, ok = parse_times(table[found["date"]], time_zone, "%Y-%m-%d")
+            day, _, ok, _ = parse_times(table[found["date"]], time_zone, time_format)
             self.reject("unparseable_time", ~ok)
+            self.report.span(day[ok & good])
             return day, start, True
         if date is None:
             raise DemandSourceError(
                 f"{self.path}: its slots are hours of a day without a date; set source.date "
                 "to the day they stand for"
             )
-        return np.full(len(table), day_number(date), dtype=np.int64), start, False
+        day = np.full(len(table), day_number(date), dtype=np.int64)
+        self.report.span(day[:1])
+        return day, start, False
 
     def only_days(self, day: np.ndarray, days: tuple[int, int] | None) -> None:
         if days is not None:
@@ -210,10 +228,10 @@ def read_zone_hours(
     """A zone-hour table's requests and drop-offs (see the module docstring); ``days`` (first,
     last local day number) reads only those days."""
     rows = _Rows(path, "zone-hours", ZONE_HOUR_FIELDS, columns)
-    day, start, has_days = rows.slots(time_zone, time_format, date)
+    day, start, has_days = rows.slots(time_zone, time_format, date, slot_s)
     zone = rows.zones("zone", zones)
     pickups = rows.counts("pickups")
-    dropoffs = rows.counts("dropoffs") if "dropoffs" in rows.found else None
+    dropoffs = rows.counts("dropoffs", optional=True) if "dropoffs" in rows.found else None
     rows.only_days(day, days)
     k = rows.keep
     day, start, zone, pickups = day[k], start[k], zone[k].astype(str), pickups[k]
@@ -257,7 +275,7 @@ def read_od_matrix(
 ) -> DemandRecords:
     """An OD matrix's requests (see the module docstring)."""
     rows = _Rows(path, "od-matrix", OD_FIELDS, columns)
-    day, start, has_days = rows.slots(time_zone, time_format, date)
+    day, start, has_days = rows.slots(time_zone, time_format, date, slot_s)
     origin = rows.zones("origin", zones)
     destination = rows.zones("destination", zones)
     count = rows.counts("count")

@@ -34,6 +34,7 @@ from rhcsumo.demand.sources import read_source, zone_partition
 from rhcsumo.demand.sources.placement import ZoneEdges, place_requests
 from rhcsumo.demand.sources.schema import DemandRecords, day_label
 from rhcsumo.errors import DemandSourceError
+from rhcsumo.files import sha256_of
 
 
 def source_fingerprint(cfg: Any) -> dict[str, Any]:
@@ -48,7 +49,7 @@ def source_fingerprint(cfg: Any) -> dict[str, Any]:
             continue
         if not path.is_file():
             raise DemandSourceError(f"history.source.{key} {path} does not exist")
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        digest = sha256_of(path)[:16]  # in blocks: a source may be gigabytes
         out[key] = {"name": path.name, "bytes": path.stat().st_size, "sha256": digest}
     return out
 

@@ -8,7 +8,8 @@ taxi-usable edge (pure but for the seeded draws).
   (:func:`rhcsumo.demand.replay.place_points`): a pickup outside the network's area, or
   farther than ``max_snap_m`` from a taxi-usable edge, is not used (``pickups_outside_network``);
   such a drop-off goes to the nearest edge at the boundary and is flagged
-  ``dropoff_outside``.
+  ``dropoff_outside``, unless it is more than 300 km from the network's area, which is a wrong
+  coordinate (``destination_far_from_network``, not used).
 - **Zones.** A zone id becomes a point drawn on the zone's taxi-usable edges (those whose
   midpoint is inside it), an edge with probability proportional to its length and a uniform
   position along it. A drawn destination on the origin's edge is drawn again from the zone's
@@ -92,6 +93,21 @@ def appearance_s(requests: pd.DataFrame, date: str) -> np.ndarray:
     return base + np.where(np.isnan(earliest), time, np.fmax(time, earliest))
 
 
+# A drop-off this far from the network's lon/lat box is taken for a wrong coordinate (a sign
+# lost, another city): the cabspotting area reaches 140 km from sf-north.
+FAR_KM = 300.0
+
+
+def _km_from_box(lon: np.ndarray, lat: np.ndarray, box: tuple[float, ...]) -> np.ndarray:
+    """Approximate distance in km of each lon/lat from a lon/lat box (0 inside)."""
+    lon_min, lat_min, lon_max, lat_max = box
+    with np.errstate(invalid="ignore"):
+        dx = np.fmax(np.fmax(lon_min - lon, lon - lon_max), 0.0)
+        dy = np.fmax(np.fmax(lat_min - lat, lat - lat_max), 0.0)
+    km_lon = 111.32 * np.cos(np.radians((lat_min + lat_max) / 2))
+    return np.hypot(dx * km_lon, dy * 110.57)
+
+
 def _base(requests: pd.DataFrame, date: str) -> np.ndarray:
     """The run's clock at the local midnight of each request's day."""
     return (requests["day"].to_numpy() - day_number(date)) * 86_400.0
@@ -121,6 +137,10 @@ def _end(
     elif by_xy.any():
         e, p, ok = place_points(geo, np.column_stack([lon[by_xy], lat[by_xy]]), max_snap_m)
         edge[by_xy], pos[by_xy], inside[by_xy] = e, p, ok
+        if prefix == "destination":  # a drop-off far away is a wrong one, not a long trip
+            far = by_xy & (_km_from_box(lon, lat, geo.lonlat_bbox) > FAR_KM)
+            edge[far] = -1
+            failed["far_from_network"] = far
     zone_ids = requests[f"{prefix}_zone"].to_numpy()
     by_zone = ~by_xy & np.array([z is not None for z in zone_ids], dtype=bool)
     if by_zone.any():
@@ -204,6 +224,37 @@ def place_requests(
     return TraceWindow(frame, counts)
 
 
+def check_covered(records: DemandRecords, date: str, first: int, last: int, path: Any) -> None:
+    """Raise DemandSourceError when the source has no usable row at all (naming why, with
+    samples), or none on the days ``first``..``last`` of the run (naming the days it has)."""
+    report = records.report
+    unusable = {k: v for k, v in report.bad.items() if k != "other_days"}
+    if report.rows and sum(unusable.values()) == report.rows:
+        why = "; ".join(
+            f"{k} {v:,} (e.g. {', '.join(report.samples.get(k, [])[:2])})"
+            for k, v in unusable.items()
+        )
+        hint = (
+            "; times in another layout need source.time_format"
+            if "unparseable_time" in unusable
+            else ""
+        )
+        raise DemandSourceError(f"demand.source {path} has no usable row: {why}{hint}")
+    days = records.days
+    if ((days >= first) & (days <= last)).any():
+        return
+    lo = report.first_day if report.first_day is not None else (days.min() if days.size else None)
+    hi = report.last_day if report.last_day is not None else (days.max() if days.size else None)
+    span = (
+        f"its rows run from {day_label(int(lo))} to {day_label(int(hi))}"
+        if lo is not None
+        else "it has no row"
+    )
+    raise DemandSourceError(
+        f"demand.date {date} is outside demand.source {path}: {span}; choose a date in that range"
+    )
+
+
 def source_requests(
     demand: Any,
     rng: np.random.Generator,
@@ -218,21 +269,11 @@ def source_requests(
     from rhcsumo.demand.sources import read_source, zone_partition
 
     cfg = demand.source
-    first = day_number(demand.date) + int(begin_s // 86_400) - 1  # a booking the day before
+    own = day_number(demand.date) + int(begin_s // 86_400)  # the window's first day
     last = day_number(demand.date) + int(max(end_s - 1, 0) // 86_400)
     zones = zone_partition(cfg)
-    records = read_source(cfg, rng, days=(first, last), zones=zones)
-    days = records.days
-    if records.requests.empty or not ((days >= first) & (days <= last)).any():
-        span = (
-            f"its requests run from {day_label(int(days.min()))} to {day_label(int(days.max()))}"
-            if days.size
-            else "it has no request"
-        )
-        raise DemandSourceError(
-            f"demand.date {demand.date} is outside demand.source {cfg.path}: {span}; choose a "
-            "date in that range"
-        )
+    records = read_source(cfg, rng, days=(own - 1, last), zones=zones)  # a booking the day before
+    check_covered(records, demand.date, own, last, cfg.path)
     if zones is not None and not geo.projected:
         raise DemandSourceError(
             f"demand.source {cfg.path}: zones are lon/lat polygons, and the network has no "
@@ -256,17 +297,27 @@ def counts_line(counts: dict[str, int]) -> str:
     reasons = {k[len("source_") :]: v for k, v in counts.items() if k.startswith("source_")}
     rows, unused = reasons.pop("rows", 0), reasons.pop("rows_not_used", 0)
     in_window = reasons.pop("requests_in_window", 0)
+    other = reasons.pop("other_days", 0)
     why = ", ".join(f"{k} {v:,}" for k, v in reasons.items() if v)
-    skip = ("requests", "requests_outside_regions", "before_window", "after_window")
+    skip = (
+        "requests",
+        "requests_outside_regions",
+        "before_window",
+        "after_window",
+        "dropoffs_outside_network",
+    )
     lost = ", ".join(
         f"{k} {v:,}"
         for k, v in counts.items()
         if v and not k.startswith("source_") and k not in skip
     )
+    boundary = counts.get("dropoffs_outside_network", 0)
     return (
-        f"demand source: {rows:,} rows, {unused:,} not used"
+        f"demand source: {rows:,} rows, {rows - unused:,} used, {unused - other:,} not used"
         + (f" ({why})" if why else "")
+        + (f", {other:,} of other days" if other else "")
         + f"; requests: {counts.get('before_window', 0):,} before the window, "
         + f"{counts.get('after_window', 0):,} after it, {in_window:,} in it"
-        + (f" ({lost})" if lost else "")
+        + (f", of which not placed: {lost}" if lost else "")
+        + (f"; {boundary:,} drop-offs outside the network, at its boundary" if boundary else "")
     )

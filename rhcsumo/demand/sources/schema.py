@@ -102,6 +102,8 @@ class SourceReport:
     samples: dict[str, list[str]] = field(default_factory=dict)
     columns: dict[str, str] = field(default_factory=dict)  # schema field -> the file's column
     notes: dict[str, int] = field(default_factory=dict)  # rows used with an assumption, by why
+    first_day: int | None = None  # the local days the source's readable rows cover
+    last_day: int | None = None
 
     @property
     def rejected(self) -> int:
@@ -117,6 +119,13 @@ class SourceReport:
         self.bad[reason] = self.bad.get(reason, 0) + int(count)
         kept = self.samples.setdefault(reason, [])
         kept.extend(labels[: max(SAMPLES_PER_REASON - len(kept), 0)])
+
+    def span(self, days: np.ndarray) -> None:
+        """Widen the days the source covers by ``days`` (local day numbers)."""
+        if days.size:
+            lo, hi = int(days.min()), int(days.max())
+            self.first_day = lo if self.first_day is None else min(self.first_day, lo)
+            self.last_day = hi if self.last_day is None else max(self.last_day, hi)
 
     def summary_lines(self) -> list[str]:
         """A total line, then one line per reason with its samples."""

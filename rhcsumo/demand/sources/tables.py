@@ -1,21 +1,29 @@
 """Reading a source's table (CSV or Parquet), finding its columns, and parsing times and
 numbers row by row so that a bad cell is a counted row, not a failed read.
 
-- **Files**: ``.csv``, ``.csv.gz``, ``.txt`` and ``.tsv`` (tab separated) are read as text,
-  every cell a string; ``.parquet``/``.pq`` keep their types. A row's label for samples is
-  ``file:line`` (CSV: the header is line 1) or ``file:row`` (Parquet, from 1).
+- **Files**: ``.csv``, ``.csv.gz``, ``.txt`` and ``.tsv`` are read as UTF-8 text, every cell a
+  string, with the separator (``,`` ``;`` ``|`` or tab) that the header line has most;
+  ``.parquet``/``.pq`` keep their types. Only the columns found are read. A row's label for
+  samples is ``file:line`` (CSV: the header is line 1) or ``file:row`` (Parquet, from 1).
 - **Columns**: each field of a format has default column names, tried in order (the New York
-  TLC names among them); ``columns: {field: name}`` in the source picks one, which must exist.
+  TLC names among them) and compared without case, spaces or punctuation; ``columns: {field:
+  name}`` in the source picks one, which must exist.
+- **Zone ids** are text as written; :func:`match_zones` matches them to a zone file's names,
+  else by their whole number (``7`` and ``007``).
 - **Times** (:func:`parse_times`), to the local wall clock of ``time_zone``:
   - a date-time without offset (``2024-01-05 17:03:00``) is already local wall-clock time;
   - one with an offset or ``Z`` (``2008-05-20T17:03:12-07:00``) is converted to ``time_zone``;
-  - a number is Unix seconds (UTC), converted to ``time_zone``;
-  - ``time_format`` (strftime codes) reads other layouts, e.g. ``%m/%d/%Y %I:%M:%S %p``.
+  - a number is Unix seconds (UTC), converted to ``time_zone``; but an 8-digit number is a
+    date in ISO 8601's basic format (``20240105``);
+  - ``time_format`` (strftime codes) reads other layouts, e.g. ``%m/%d/%Y %I:%M:%S %p``, or
+    numbers such as ``2024010517`` (``%Y%m%d%H``); an offset (``%z``) is then converted too.
 """
 
 from __future__ import annotations
 
+import gzip
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,36 +36,73 @@ TEXT_SUFFIXES = (".csv", ".csv.gz", ".txt", ".txt.gz", ".tsv", ".tsv.gz")
 PARQUET_SUFFIXES = (".parquet", ".pq")
 # Unix seconds a record may have: 1970 (exclusive) to 2100.
 UNIX_RANGE_S = (0, 4_102_444_800)
-_OFFSET = re.compile(r"(?:Z|[+-]\d\d(?::?\d\d)?)$")
+# An offset after a time of day (a date alone, 2024-01-05, ends in digits that look like one).
+_OFFSET = re.compile(r"[T ]\d{1,2}(?::\d{2}){0,2}(?:[.,]\d+)?\s*(?:Z|[+-]\d\d(?::?\d\d)?)$")
 # Local days a wall-clock time may fall on: 1970 to 2100, as for the Unix times.
 _MAX_WALL_S = UNIX_RANGE_S[1]
 
 
-def read_table(path: Path, what: str) -> tuple[pd.DataFrame, np.ndarray]:
-    """The table of a CSV or Parquet file and each row's ``file:line`` label."""
+@dataclass
+class Table:
+    """A source's table: the columns found for the format's fields (only those are read), a
+    ``file:line`` label per row, and every column name of the file (for messages)."""
+
+    frame: pd.DataFrame
+    labels: np.ndarray
+    found: dict[str, str]
+    names: list[str]
+
+
+def read_table(
+    path: Path, what: str, fields: dict[str, tuple[str, ...]], chosen: dict[str, str]
+) -> Table:
+    """The columns of a CSV or Parquet file that the format's ``fields`` need (see
+    :func:`find_columns`), with each row's ``file:line`` label."""
     path = Path(path)
     if not path.exists():
         raise DemandSourceError(f"{what} {path} does not exist")
     if path.is_dir():
         raise DemandSourceError(f"{what} {path} is a folder; expected a CSV or Parquet file")
     name = path.name.lower()
+    if name.endswith(PARQUET_SUFFIXES):
+        names = _parquet_names(path, what)
+        found = find_columns(names, fields, chosen, path)
+        frame = _parquet(path, what, sorted(set(found.values())))
+        return Table(frame, _labels(f"{path.name}:row ", len(frame), 1), found, names)
+    if not name.endswith(TEXT_SUFFIXES):
+        raise DemandSourceError(
+            f"{what} {path}: unknown file type; expected {', '.join(TEXT_SUFFIXES)} or "
+            f"{', '.join(PARQUET_SUFFIXES)}"
+        )
     try:
-        if name.endswith(PARQUET_SUFFIXES):
-            table = _parquet(path, what)
-            return table.reset_index(drop=True), _labels(f"{path.name}:row ", len(table), 1)
-        if name.endswith(TEXT_SUFFIXES):
-            sep = "\t" if ".tsv" in name else ","
-            table = pd.read_csv(
-                path, sep=sep, dtype=str, keep_default_na=False, skipinitialspace=True
-            )
-            return table, _labels(f"{path.name}:", len(table), 2)
-    except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+        sep = "\t" if ".tsv" in name else _separator(path)
+        options = {"sep": sep, "dtype": str, "keep_default_na": False, "index_col": False}
+        names = [str(c) for c in pd.read_csv(path, nrows=0, **options).columns]
+        found = find_columns(names, fields, chosen, path)
+        usecols = sorted(set(found.values()))
+        frame = pd.read_csv(path, usecols=usecols, skipinitialspace=True, **options)
+    except UnicodeDecodeError as exc:
+        raise DemandSourceError(
+            f"{what} {path} is not UTF-8 text ({exc.reason} at byte {exc.start}); save it as UTF-8"
+        ) from None
+    except pd.errors.EmptyDataError:
+        raise DemandSourceError(f"{what} {path} is empty; expected a header line") from None
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DemandSourceError(f"{what} {path} cannot be read ({first})") from None
-    raise DemandSourceError(
-        f"{what} {path}: unknown file type; expected {', '.join(TEXT_SUFFIXES)} or "
-        f"{', '.join(PARQUET_SUFFIXES)}"
-    )
+        raise DemandSourceError(
+            f"{what} {path} cannot be read ({clip(first, quote=False)})"
+        ) from None
+    return Table(frame, _labels(f"{path.name}:", len(frame), 2), found, names)
+
+
+def _separator(path: Path) -> str:
+    """The CSV's separator: whichever of ``,`` ``;`` ``|`` and tab its header line has most."""
+    opener = gzip.open if path.name.lower().endswith(".gz") else open
+    with opener(path, "rt", encoding="utf-8", errors="replace") as handle:
+        header = handle.readline()
+    counts = {sep: header.count(sep) for sep in (",", ";", "\t", "|")}
+    best = max(counts, key=lambda sep: counts[sep])
+    return best if counts[best] else ","
 
 
 def _labels(prefix: str, count: int, first: int) -> np.ndarray:
@@ -66,9 +111,11 @@ def _labels(prefix: str, count: int, first: int) -> np.ndarray:
     return (prefix + numbers).to_numpy(dtype=object)
 
 
-def _parquet(path: Path, what: str) -> pd.DataFrame:
+def _parquet_names(path: Path, what: str) -> list[str]:
+    import pyarrow.parquet as pq
+
     try:
-        return pd.read_parquet(path)
+        names = [str(n) for n in pq.read_schema(path).names]
     except Exception as exc:  # pyarrow raises its own errors (and OSError) for a bad file
         if isinstance(exc, MemoryError):
             raise
@@ -76,49 +123,88 @@ def _parquet(path: Path, what: str) -> pd.DataFrame:
         raise DemandSourceError(
             f"{what} {path} is not a Parquet file, or a damaged one ({clip(reason, quote=False)})"
         ) from None
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise DemandSourceError(
+            f"{what} {path} has more than one column named {', '.join(twice)}; rename them"
+        )
+    return [n for n in names if n != "__index_level_0__"]
+
+
+def _parquet(path: Path, what: str, columns: list[str]) -> pd.DataFrame:
+    try:
+        return pd.read_parquet(path, columns=columns).reset_index(drop=True)
+    except Exception as exc:  # pyarrow raises its own errors (and OSError) for a bad file
+        if isinstance(exc, MemoryError):
+            raise
+        reason = str(exc).replace(str(path), path.name).split(". ")[-1].strip()
+        raise DemandSourceError(
+            f"{what} {path} cannot be read as Parquet ({clip(reason, quote=False)})"
+        ) from None
+
+
+def _key(name: str) -> str:
+    """A column name compared without case, spaces or punctuation (``Trip Start Timestamp``
+    is ``trip_start_timestamp``)."""
+    return re.sub(r"[^0-9a-z]", "", name.lower())
 
 
 def find_columns(
-    table: pd.DataFrame,
+    names: list[str],
     fields: dict[str, tuple[str, ...]],
     chosen: dict[str, str],
     path: Path,
 ) -> dict[str, str]:
     """The file's column for each field: ``chosen[field]`` (which must exist), else the first
-    default name present (case-insensitive); fields without either are left out."""
+    default name present, compared without case, spaces or punctuation (the first such column
+    of the file); fields without either are left out."""
     unknown = sorted(set(chosen) - set(fields))
     if unknown:
         raise DemandSourceError(
             f"source.columns: {', '.join(unknown)} not a field of this format; choose from "
             f"{', '.join(fields)}"
         )
-    present = {str(c).lower(): str(c) for c in table.columns}
+    present: dict[str, str] = {}
+    for name in names:
+        present.setdefault(_key(name), name)
     out: dict[str, str] = {}
-    for name, defaults in fields.items():
-        if name in chosen:
-            if chosen[name] not in table.columns:
+    for field, defaults in fields.items():
+        if field in chosen:
+            if chosen[field] not in names:
                 raise DemandSourceError(
-                    f"{path}: source.columns.{name} is {chosen[name]!r}, which is not a column "
-                    f"of the file; it has: {', '.join(map(str, table.columns))}"
+                    f"{path}: source.columns.{field} is {chosen[field]!r}, which is not a "
+                    f"column of the file; it has: {clip(', '.join(names), 300, quote=False)}"
                 )
-            out[name] = chosen[name]
+            out[field] = chosen[field]
             continue
         for candidate in defaults:
-            if candidate.lower() in present:
-                out[name] = present[candidate.lower()]
+            if _key(candidate) in present:
+                out[field] = present[_key(candidate)]
                 break
     return out
 
 
-def require(columns: dict[str, str], fields: list[str], path: Path, table: pd.DataFrame) -> None:
+def require(columns: dict[str, str], fields: list[str], path: Path, names: list[str]) -> None:
     """Raise unless every field in ``fields`` has a column."""
     missing = [f for f in fields if f not in columns]
     if missing:
         raise DemandSourceError(
             f"{path}: no column for {', '.join(missing)}; the file has "
-            f"{', '.join(map(str, table.columns))}; name them in source.columns "
+            f"{clip(', '.join(names), 300, quote=False)}; name them in source.columns "
             f"(e.g. columns: {{{missing[0]}: <column>}})"
         )
+
+
+# Cells that mean "no value" (pandas' own spellings).
+NULLS = frozenset({"", "nan", "na", "n/a", "none", "null", "nat", "<na>", "-nan"})
+
+
+def given(cells: pd.Series) -> np.ndarray:
+    """Cells that hold something: not null, and not a text spelling of null (NULLS)."""
+    if pd.api.types.is_object_dtype(cells) or pd.api.types.is_string_dtype(cells):
+        text = cells.astype(str).str.strip().str.lower()
+        return (cells.notna() & ~text.isin(NULLS)).to_numpy()
+    return cells.notna().to_numpy()
 
 
 def numbers(values: pd.Series) -> np.ndarray:
@@ -129,8 +215,8 @@ def numbers(values: pd.Series) -> np.ndarray:
 
 
 def zone_ids(values: pd.Series) -> np.ndarray:
-    """Zone ids as text (a whole number written ``132.0`` is ``132``, as zone files name it);
-    empty cells are None. Each distinct value is converted once."""
+    """Zone ids as text, as written (``007`` stays ``007``; a whole number stored as a float,
+    ``132.0``, is ``132``); empty cells are None. Each distinct value is converted once."""
     codes, uniques = pd.factorize(values, use_na_sentinel=True)
     converted = np.array([_zone_id(u) for u in uniques] + [None], dtype=object)
     return converted[codes]  # code -1 (a missing cell) takes the trailing None
@@ -141,59 +227,103 @@ def _zone_id(value: Any) -> str | None:
         return None
     if isinstance(value, (int, np.integer)):
         return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return str(int(value)) if float(value).is_integer() else str(value)
     text = str(value).strip()
-    try:
-        number = float(text)
-    except ValueError:
-        return text or None
-    if not np.isfinite(number):
-        return text
-    return str(int(number)) if number.is_integer() and abs(number) < 1e15 else text
+    if text.lower() in NULLS:
+        return None
+    whole = re.fullmatch(r"([+-]?\d+)\.0*", text)
+    return whole.group(1) if whole else text
+
+
+def _whole(text: str) -> int | None:
+    match = re.fullmatch(r"[+-]?\d+", text)
+    return int(text) if match else None
+
+
+def match_zones(ids: np.ndarray, zones: tuple[str, ...]) -> np.ndarray:
+    """Zone ids as the zone file names them: the same text, else the one zone whose name is
+    the same whole number (``7`` and ``007``, ``6075010100`` and ``06075010100``)."""
+    names = set(zones)
+    by_number: dict[int, list[str]] = {}
+    for zone in zones:
+        number = _whole(zone)
+        if number is not None:
+            by_number.setdefault(number, []).append(zone)
+    codes, uniques = pd.factorize(pd.Series(ids, dtype=object), use_na_sentinel=True)
+    out = []
+    for value in uniques:
+        text = str(value)
+        number = _whole(text) if text not in names else None
+        found = by_number.get(number, []) if number is not None else []
+        out.append(found[0] if len(found) == 1 else text)
+    return np.array([*out, None], dtype=object)[codes]
 
 
 def parse_times(
     values: pd.Series, time_zone: str, time_format: str | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Local day number, seconds since local midnight and an ok-flag of each cell (see the
-    module docstring); a cell that is not a time, or out of 1970-2100, is not ok."""
-    wall = _wall_seconds(values, time_zone, time_format)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Local day number, seconds since local midnight, an ok-flag, and the instant (Unix
+    seconds where the cell fixes one: an offset, UTC or a number; else the wall clock) of each
+    cell (see the module docstring); a cell that is not a time, or out of 1970-2100, is not
+    ok."""
+    wall, instant = _wall_seconds(values, time_zone, time_format)
     ok = np.isfinite(wall) & (wall > UNIX_RANGE_S[0]) & (wall < _MAX_WALL_S)
     safe = np.where(ok, wall, 0.0)
     day = np.floor(safe / 86_400).astype(np.int64)
-    return day, safe - day * 86_400.0, ok
+    return day, safe - day * 86_400.0, ok, np.where(np.isnan(instant), wall, instant)
 
 
-def _wall_seconds(values: pd.Series, time_zone: str, time_format: str | None) -> np.ndarray:
-    """Seconds since 1970-01-01 00:00 on the local wall clock (NaN where unreadable)."""
+def _wall_seconds(
+    values: pd.Series, time_zone: str, time_format: str | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds since 1970-01-01 00:00 on the local wall clock, and the Unix seconds where the
+    cell fixes the instant (NaN where unreadable, or for a wall-clock time)."""
     if pd.api.types.is_datetime64_any_dtype(values):
-        stamps = values
-        if getattr(stamps.dt, "tz", None) is not None:
-            stamps = stamps.dt.tz_convert(time_zone).dt.tz_localize(None)
-        return _seconds(stamps)
-    if pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
-        return _from_unix(values.to_numpy(dtype=float, na_value=np.nan), time_zone)
+        if getattr(values.dt, "tz", None) is None:
+            return _seconds(values), np.full(len(values), np.nan)
+        return _aware(values, time_zone)
+    if time_format is None and _numeric(values):
+        unix = values.to_numpy(dtype=float, na_value=np.nan)
+        return _from_unix(unix, time_zone), _unix_ok(unix)
+    if _numeric(values):  # numbers to be read with time_format: 2024010517 is %Y%m%d%H
+        values = pd.Series(pd.array(values).astype("Int64").astype(str), index=values.index)
     text = values.astype(str).str.strip()
-    out = np.full(len(text), np.nan)
-    if time_format is not None:
-        parsed = pd.to_datetime(text, format=time_format, errors="coerce")
-        if getattr(parsed.dt, "tz", None) is not None:
-            parsed = parsed.dt.tz_convert(time_zone).dt.tz_localize(None)
-        return _seconds(parsed)
-    given = (text != "").to_numpy()
-    aware = given & text.str.contains(_OFFSET).to_numpy()
-    naive = given & ~aware
+    wall, instant = np.full(len(text), np.nan), np.full(len(text), np.nan)
+    present = given(text)
+    aware = present & text.str.contains(_OFFSET).to_numpy()
+    naive = present & ~aware
+    fmt = time_format or "ISO8601"
     if naive.any():
-        out[naive] = _seconds(pd.to_datetime(text[naive], errors="coerce", format="ISO8601"))
+        wall[naive] = _seconds(pd.to_datetime(text[naive], errors="coerce", format=fmt))
     if aware.any():
-        stamps = pd.to_datetime(text[aware], errors="coerce", utc=True, format="ISO8601")
-        out[aware] = _seconds(stamps.dt.tz_convert(time_zone).dt.tz_localize(None))
-    # what is no date-time may be Unix seconds (a plain number is no ISO 8601 date-time, but
-    # an 8-digit one reads as a basic-format date, 20080520)
-    rest = given & np.isnan(out)
-    if rest.any():
-        numeric = pd.to_numeric(text[rest], errors="coerce").to_numpy(dtype=float, na_value=np.nan)
-        out[rest] = _from_unix(numeric, time_zone)
-    return out
+        stamps = pd.to_datetime(text[aware], errors="coerce", utc=True, format=fmt)
+        wall[aware], instant[aware] = _aware(stamps, time_zone)
+    if time_format is None:
+        # what is no date-time may be Unix seconds (a plain number is no ISO 8601 date-time,
+        # but an 8-digit one reads as a basic-format date, 20080520)
+        rest = present & np.isnan(wall)
+        if rest.any():
+            unix = pd.to_numeric(text[rest], errors="coerce").to_numpy(dtype=float, na_value=np.nan)
+            wall[rest], instant[rest] = _from_unix(unix, time_zone), _unix_ok(unix)
+    return wall, instant
+
+
+def _numeric(values: pd.Series) -> bool:
+    return pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values)
+
+
+def _aware(stamps: pd.Series, time_zone: str) -> tuple[np.ndarray, np.ndarray]:
+    """Wall clock of ``time_zone`` and Unix seconds of time-zone-aware stamps."""
+    stamps = stamps.dt.tz_convert(time_zone)
+    return _seconds(stamps.dt.tz_localize(None)), _seconds(
+        stamps.dt.tz_convert("UTC").dt.tz_localize(None)
+    )
+
+
+def _unix_ok(unix: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(unix) & (unix > UNIX_RANGE_S[0]) & (unix < UNIX_RANGE_S[1])
+    return np.where(ok, unix, np.nan)
 
 
 def _seconds(stamps: pd.Series) -> np.ndarray:

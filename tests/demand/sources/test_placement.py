@@ -121,3 +121,18 @@ def test_window_coordinates_edges_and_what_is_not_placed(geo, zones):
     assert (mine["origin_edge"] == ids[2]).sum() == 1
     clipped = mine.loc[mine["origin_edge"] == ids[2], "origin_pos_m"].iloc[0]
     assert clipped == pytest.approx(geo.network.edge_length_m[2])
+
+
+def test_a_drop_off_on_another_continent_is_a_wrong_coordinate(geo):
+    mid = geo.to_lonlat(geo.network.edge_mid_xy[:1])[0]
+    records = _records(
+        day=np.full(3, D0),
+        time_s=np.array([61_300.0, 61_400.0, 61_500.0]),
+        origin_lon=np.full(3, mid[0]),
+        origin_lat=np.full(3, mid[1]),
+        destination_lon=np.array([-mid[0], -122.30, -121.9]),  # a lost sign; Oakland; San Jose
+        destination_lat=np.array([mid[1], 37.80, 37.33]),
+    )
+    window = _place(records, geo)
+    assert window.counts["destination_far_from_network"] == 1
+    assert list(window.requests["dropoff_outside"]) == [True, True]  # at the boundary

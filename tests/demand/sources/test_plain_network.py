@@ -18,7 +18,9 @@ PERSONS = """<routes>
     <person id="p0" depart="60" departPos="10"><ride from="A0A1" to="C2C3" lines="taxi"/></person>
     <person id="p1" depart="0:02:00"><personTrip from="B1B2" to="A1A0" modes="taxi"/></person>
     <person id="p2" depart="180"><ride from="A0A1" to="nowhere" lines="taxi"/></person>
-    <person id="p3" depart="200"><personTrip fromLonLat="-122.4,37.8" to="A1A0" modes="taxi"/></person>
+    <person id="p3" depart="200">
+        <personTrip fromLonLat="-122.4,37.8" to="A1A0" modes="taxi"/>
+    </person>
     <person id="p4" depart="240"><walk from="A0A1" to="A1A2"/></person>
     <personFlow id="f" begin="300" end="540" period="60">
         <ride from="D3D2" to="A0B0" lines="taxi"/>
