@@ -62,7 +62,7 @@ def test_the_section_checks(tmp_path: Path):
     ]:
         with pytest.raises(ConfigError, match=re.escape(message)):
             load(tmp_path, TRACE, *overrides)
-    with pytest.raises(ConfigError, match=r"need demand\.kind trace or model"):
+    with pytest.raises(ConfigError, match=r"need demand\.kind trace, model or records"):
         load(tmp_path, POISSON, "replications.dates=[2008-05-20, 2008-05-21]")
     # a scenario without the section dumps as before (run ids and caches do not change)
     assert "replications" not in load(tmp_path, TRACE).resolved()
@@ -150,7 +150,7 @@ def test_replications_run_as_a_sweep_and_an_interruption_keeps_what_finished(
         (["--dates", "20080520"], "--dates: '20080520' is not a date YYYY-MM-DD"),
         (["--replications", "²"], "--replications must be a whole number >= 1"),
         (["--baseline", "rhcc"], "replications.baseline: unknown dispatcher 'rhcc'"),
-        (["--dates", "2008-05-20,2008-05-21"], "need demand.kind trace or model"),
+        (["--dates", "2008-05-20,2008-05-21"], "need demand.kind trace, model or records"),
         (["--dates", "2008-05-20,2008-05-20"], "lists 2008-05-20 more than once"),
     ],
 )
