@@ -36,7 +36,7 @@ from rhcsumo.config.scenario import HistoryScenario
 from rhcsumo.config.sections import MODEL_KINDS
 from rhcsumo.demand import history
 from rhcsumo.demand.days import learning_days
-from rhcsumo.demand.learning_report import busiest, plural, quantiles
+from rhcsumo.demand.learning_report import model_summary, plural, quantiles
 from rhcsumo.demand.model import (
     MODEL_VERSION,
     DemandModel,
@@ -49,7 +49,6 @@ from rhcsumo.demand.model import (
 )
 from rhcsumo.demand.replayable import (
     ReplayArea,
-    consistency,
     replay_area,
     replay_counts,
     replay_days,
@@ -237,23 +236,7 @@ def learn_demand(
             "km_per_degree_lat": history.KM_PER_DEG_LAT,
             "km_per_degree_lon": history.KM_PER_DEG_LON,
         },
-        "days": {**model.days, "excluded": excluded},
-        "regions": {
-            "kind": scenario.regions.kind,
-            "n": partition.n,
-            "centres_lonlat": partition.centres().round(5).tolist(),
-        },
-        "model": {
-            "path": str(scenario.model_path),
-            "slot_s": model.slot_s,
-            "mobility_slot_s": model.mobility_slot_s,
-            "bootstrap": model.bootstrap,
-            "seed": model.seed,
-            "learning": learning,
-        },
-        "consistency": consistency(model, inputs),
-        "busiest_weekday_regions": busiest(model),
-        "cv_error": {"model_slots": model.info.get("cv_error", {}), "hourly": cv_hourly},
+        **model_summary(scenario, partition, model, inputs, excluded, learning, cv_hourly),
         "elapsed_s": round(time.perf_counter() - started, 3),
     }
     info = {

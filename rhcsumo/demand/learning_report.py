@@ -11,7 +11,7 @@ import pandas as pd
 
 from rhcsumo.config.scenario import HistoryScenario
 from rhcsumo.demand.model import DemandModel
-from rhcsumo.demand.replayable import consistency_line
+from rhcsumo.demand.replayable import consistency, consistency_line
 from rhcsumo.files import write_json, write_parquet
 
 BUSIEST_REPORTED = 3
@@ -42,6 +42,38 @@ def busiest(model: DemandModel) -> list[dict[str, Any]]:
         }
         for j in order
     ]
+
+
+def model_summary(
+    scenario: HistoryScenario,
+    partition: Any,
+    model: DemandModel,
+    inputs: Any,
+    excluded: dict[str, str],
+    learning: dict[str, Any],
+    cv_hourly: dict[str, Any],
+) -> dict[str, Any]:
+    """The parts of ``summary.json`` every learned model has, whatever it was learned from:
+    its days, regions, file and meta, consistency, busiest regions and cross-validation."""
+    return {
+        "days": {**model.days, "excluded": excluded},
+        "regions": {
+            "kind": scenario.regions.kind,
+            "n": partition.n,
+            "centres_lonlat": partition.centres().round(5).tolist(),
+        },
+        "model": {
+            "path": str(scenario.model_path),
+            "slot_s": model.slot_s,
+            "mobility_slot_s": model.mobility_slot_s,
+            "bootstrap": model.bootstrap,
+            "seed": model.seed,
+            "learning": learning,
+        },
+        "consistency": consistency(model, inputs),
+        "busiest_weekday_regions": busiest(model),
+        "cv_error": {"model_slots": model.info.get("cv_error", {}), "hourly": cv_hourly},
+    }
 
 
 def write_outputs(scenario: HistoryScenario, result: Any) -> dict[str, Path]:

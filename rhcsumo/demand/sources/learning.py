@@ -236,9 +236,8 @@ def learn_from_source(
 
     from rhcsumo.config.limits import check_sizes, model_estimates
     from rhcsumo.demand.learning import LearnResult, build_partition
-    from rhcsumo.demand.learning_report import busiest
+    from rhcsumo.demand.learning_report import model_summary
     from rhcsumo.demand.model import fit, mobility_cv_error, trip_counts
-    from rhcsumo.demand.replayable import consistency
     from rhcsumo.errors import NetworkError
 
     started = time.perf_counter()
@@ -296,23 +295,7 @@ def learn_from_source(
             "dropoffs": len(inputs.dropoff_day),
         },
         "replay": placed or None,
-        "days": {**model.days, "excluded": excluded},
-        "regions": {
-            "kind": scenario.regions.kind,
-            "n": partition.n,
-            "centres_lonlat": partition.centres().round(5).tolist(),
-        },
-        "model": {
-            "path": str(scenario.model_path),
-            "slot_s": model.slot_s,
-            "mobility_slot_s": model.mobility_slot_s,
-            "bootstrap": model.bootstrap,
-            "seed": model.seed,
-            "learning": learning,
-        },
-        "consistency": consistency(model, inputs),
-        "busiest_weekday_regions": busiest(model),
-        "cv_error": {"model_slots": model.info.get("cv_error", {}), "hourly": hourly},
+        **model_summary(scenario, partition, model, inputs, excluded, learning, hourly),
         "elapsed_s": round(time.perf_counter() - started, 3),
     }
     info = {**model.info, "source": {"rows": records.report.rows, "format": cfg.source.format}}
