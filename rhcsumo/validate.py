@@ -59,7 +59,7 @@ def validate_command(args: argparse.Namespace) -> int:
     if inputs.demand_source == "records":
         from rhcsumo.demand.sources.placement import counts_line
 
-        print(counts_line(inputs.counts))
+        print(counts_line(inputs.counts, inputs.samples))
     for line in model.lines[:1]:
         print(line)
     print(f"estimated: {summary(road_estimates(scenario))}")

@@ -84,6 +84,7 @@ class TraceWindow:
 
     requests: pd.DataFrame
     counts: dict[str, int] = field(default_factory=dict)
+    samples: dict[str, list[str]] = field(default_factory=dict)  # a count's first rows
 
 
 def _request_frame(

@@ -55,6 +55,7 @@ class RunInputs:
     true_C: np.ndarray | None = None  # the day's mobility matrices (rhc-oracle)
     region_edges: list[np.ndarray] = field(default_factory=list)
     trace_fleet: Any = None  # demand.fleet.TraceFleet: the fleet follows the traces
+    samples: dict[str, list[str]] = field(default_factory=dict)  # of counts, a source's rows
 
 
 NEEDS_TRACES = ("historical", "rhc-oracle")
@@ -141,9 +142,8 @@ def prepare_inputs(scenario: Scenario, network_file: Path) -> RunInputs:
 
 
 def _plain_records_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
-    """A SUMO route file's requests on a network without a geo-projection: regions are the
-    x-y grid (as for Poisson demand); what needs lon/lat (zones, coordinates, a forecast
-    learned over lon/lat regions) is refused."""
+    """A SUMO route file's requests on a network without a geo-projection, in x-y grid regions
+    (as Poisson demand); zones, coordinates and a forecast over lon/lat regions are refused."""
     from rhcsumo.demand.sources.placement import source_requests
 
     demand, sim = scenario.demand, scenario.simulation
@@ -179,9 +179,10 @@ def _plain_records_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs
         sim.end_s,
     )
     window = _scaled(window, demand.scale, sim.seed)
-    return _with_placed_fleet(
+    inputs = _with_placed_fleet(
         scenario, network, partition, region_edges, window.requests, "records", window.counts
     )
+    return dataclasses.replace(inputs, samples=window.samples)
 
 
 def load_checked_model(regions_scenario: Scenario, lonlat: Any) -> Any:
@@ -398,7 +399,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             scenario.dispatch.period_s,
             demand.scale,
         )
-    requests = window.requests
+    requests, samples = window.requests, window.samples
     outside = (requests["origin_region"] < 0).to_numpy()
     counts = {**window.counts, "requests_outside_regions": int(outside.sum())}
     requests = requests[~outside].reset_index(drop=True)
@@ -413,7 +414,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
             scenario, network, partition, region_edges, requests, source, counts
         )
         return dataclasses.replace(
-            inputs, forecast=forecast, true_C=true_C, region_edges=region_edges
+            inputs, forecast=forecast, true_C=true_C, region_edges=region_edges, samples=samples
         )
     fleet = trace_fleet(
         traces.records,
@@ -445,4 +446,5 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         true_C=true_C,
         region_edges=region_edges,
         trace_fleet=fleet,
+        samples=samples,
     )

@@ -26,6 +26,7 @@ taxi-usable edge (pure but for the seeded draws).
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,10 +35,17 @@ import pandas as pd
 
 from rhcsumo.config.limits import MAX_REQUESTS
 from rhcsumo.demand.replay import TraceWindow, _request_frame, place_points
-from rhcsumo.demand.sources.schema import DemandRecords, day_label, day_number
+from rhcsumo.demand.sources.schema import (
+    SAMPLES_PER_REASON,
+    DemandRecords,
+    day_label,
+    day_number,
+)
 from rhcsumo.demand.synthetic import warn_if_no_requests
 from rhcsumo.errors import DemandSourceError
 from rhcsumo.network.geo import GeoNetwork, PlainNetwork
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -182,27 +190,36 @@ def place_requests(
     counts: dict[str, int] = {
         "source_rows": records.report.rows,
         "source_rows_not_used": records.report.rejected,
-        "before_window": int((appear < begin_s).sum()),
-        "after_window": int((appear >= end_s).sum()),
     }
+    samples: dict[str, list[str]] = {}
+    rows_of = requests["source_row"].to_numpy()
+
+    def count(reason: str, mask: np.ndarray) -> None:
+        counts[reason] = int(mask.sum())
+        if counts[reason]:
+            samples[reason] = [str(r) for r in rows_of[mask][:SAMPLES_PER_REASON]]
+
+    count("before_window", appear < begin_s)
+    count("after_window", appear >= end_s)
     window = (appear >= begin_s) & (appear < end_s)
     requests, appear = requests[window].reset_index(drop=True), appear[window]
+    rows_of = requests["source_row"].to_numpy()
     counts["source_requests_in_window"] = len(requests)
     origin, origin_pos, inside, failed = _end(requests, "origin", geo, zones, max_snap_m, rng)
     keep = inside & (origin >= 0)
-    counts["pickups_outside_network"] = int((~inside).sum())
+    count("pickups_outside_network", ~inside)
     for reason, rows in failed.items():
-        counts[f"origin_{reason}"] = int(rows.sum())
+        count(f"origin_{reason}", rows)
     destination, destination_pos, dest_inside, failed = _end(
         requests, "destination", geo, zones, max_snap_m, rng, avoid=origin
     )
     for reason, rows in failed.items():
-        counts[f"destination_{reason}"] = int((rows & keep).sum())
+        count(f"destination_{reason}", rows & keep)
     keep &= destination >= 0
     distinct = destination != origin
-    counts["same_edge_dropped"] = int((keep & ~distinct).sum())
+    count("same_edge_dropped", keep & ~distinct)
     keep &= distinct
-    counts["dropoffs_outside_network"] = int((keep & ~dest_inside).sum())
+    count("dropoffs_outside_network", keep & ~dest_inside)
     frame = _request_frame(
         geo,
         appear[keep],
@@ -221,7 +238,7 @@ def place_requests(
     counts = {k: v for k, v in counts.items() if v or not k.startswith(("origin_", "dest"))}
     counts["requests"] = len(frame)
     warn_if_no_requests(frame, begin_s, end_s, f"{records.report.format} {records.report.source}")
-    return TraceWindow(frame, counts)
+    return TraceWindow(frame, counts, samples)
 
 
 def check_covered(records: DemandRecords, date: str, first: int, last: int, path: Any) -> None:
@@ -284,6 +301,7 @@ def source_requests(
         records, geo, edge_region, zone_edges, demand.date, begin_s, end_s, demand.max_snap_m, rng
     )
     window.counts.update({f"source_{k}": v for k, v in records.report.bad.items()})
+    log.info("%s", counts_line(window.counts, window.samples))
     if len(window.requests) > MAX_REQUESTS:
         raise DemandSourceError(
             f"demand.source {cfg.path} gives {len(window.requests):,} requests in the window, "
@@ -292,8 +310,10 @@ def source_requests(
     return window
 
 
-def counts_line(counts: dict[str, int]) -> str:
-    """One line of what became of a source's rows in a run's window (for ``validate``)."""
+def counts_line(counts: dict[str, int], samples: dict[str, list[str]] | None = None) -> str:
+    """One line of what became of a source's rows in a run's window (for ``validate`` and the
+    run's log), with the first rows of what was not placed."""
+    samples = samples or {}
     reasons = {k[len("source_") :]: v for k, v in counts.items() if k.startswith("source_")}
     rows, unused = reasons.pop("rows", 0), reasons.pop("rows_not_used", 0)
     in_window = reasons.pop("requests_in_window", 0)
@@ -307,7 +327,7 @@ def counts_line(counts: dict[str, int]) -> str:
         "dropoffs_outside_network",
     )
     lost = ", ".join(
-        f"{k} {v:,}"
+        f"{k} {v:,}" + (f" (e.g. {', '.join(samples[k][:2])})" if samples.get(k) else "")
         for k, v in counts.items()
         if v and not k.startswith("source_") and k not in skip
     )

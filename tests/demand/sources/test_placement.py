@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rhcsumo.demand.sources.placement import ZoneEdges, place_requests
+from rhcsumo.demand.sources.placement import ZoneEdges, counts_line, place_requests
 from rhcsumo.demand.sources.schema import DemandRecords, SourceReport, day_number, frame
 from rhcsumo.network.regions import PolygonPartition
 from tests.conftest import ROOT
@@ -107,8 +107,16 @@ def test_window_coordinates_edges_and_what_is_not_placed(geo, zones):
         ),
         destination_zone=np.array([None] * 6 + ["marina", None, None], dtype=object),
     )
+    records.requests["source_row"] = [f"f.csv:{i + 2}" for i in range(9)]
     window = _place(records, geo, zones, begin=61_200, end=64_800)
     c, r = window.counts, window.requests
+    assert window.samples["before_window"] == ["f.csv:2", "f.csv:4"]
+    assert window.samples["pickups_outside_network"] == ["f.csv:5"]
+    assert window.samples["same_edge_dropped"] == ["f.csv:7", "f.csv:9"]
+    line = counts_line(window.counts, window.samples)
+    assert "2 before the window, 1 after it, 6 in it" in line
+    assert "pickups_outside_network 1 (e.g. f.csv:5)" in line
+    assert "1 drop-offs outside the network, at its boundary" in line
     assert c["before_window"] == 2 and c["after_window"] == 1  # the day before, 16:56; the next day
     assert c["pickups_outside_network"] == 1  # off the map
     assert c["origin_edge_not_in_network"] == 1
