@@ -291,7 +291,7 @@ def _wall_seconds(
     text = values.astype(str).str.strip()
     wall, instant = np.full(len(text), np.nan), np.full(len(text), np.nan)
     present = given(text)
-    aware = present & text.str.contains(_OFFSET).to_numpy()
+    aware = present & _has_offset(text)
     naive = present & ~aware
     fmt = time_format or "ISO8601"
     if naive.any():
@@ -307,6 +307,16 @@ def _wall_seconds(
             unix = pd.to_numeric(text[rest], errors="coerce").to_numpy(dtype=float, na_value=np.nan)
             wall[rest], instant[rest] = _from_unix(unix, time_zone), _unix_ok(unix)
     return wall, instant
+
+
+def _has_offset(text: pd.Series) -> np.ndarray:
+    """Which cells end in a UTC offset after a time of day (pyarrow's RE2: ~5x Python's re)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    cells = pa.array(text.to_numpy(dtype=object), type=pa.string(), from_pandas=True)
+    found = pc.fill_null(pc.match_substring_regex(cells, _OFFSET.pattern), False)
+    return found.to_numpy(zero_copy_only=False).astype(bool)
 
 
 def _numeric(values: pd.Series) -> bool:
