@@ -231,7 +231,11 @@ def read_zone_hours(
     day, start, has_days = rows.slots(time_zone, time_format, date, slot_s)
     zone = rows.zones("zone", zones)
     pickups = rows.counts("pickups")
-    dropoffs = rows.counts("dropoffs", optional=True) if "dropoffs" in rows.found else None
+    dropoffs = None
+    if "dropoffs" in rows.found and given(rows.table[rows.found["dropoffs"]]).any():
+        dropoffs = rows.counts("dropoffs", optional=True)
+    elif "dropoffs" in rows.found:  # an empty column is no drop-off count at all
+        rows.report.notes["dropoffs_column_empty"] = len(rows.table)
     rows.only_days(day, days)
     k = rows.keep
     day, start, zone, pickups = day[k], start[k], zone[k].astype(str), pickups[k]

@@ -241,9 +241,13 @@ def place_requests(
     return TraceWindow(frame, counts, samples)
 
 
-def check_covered(records: DemandRecords, date: str, first: int, last: int, path: Any) -> None:
+def check_covered(
+    records: DemandRecords, date: str, begin_s: float, end_s: float, path: Any
+) -> None:
     """Raise DemandSourceError when the source has no usable row at all (naming why, with
-    samples), or none on the days ``first``..``last`` of the run (naming the days it has)."""
+    samples), or when the run's window is outside the days it covers (naming them) and no
+    request of it (one booked the day before) appears in the window. A day inside the
+    source without requests is no error: the run warns that it has none."""
     report = records.report
     unusable = {k: v for k, v in report.bad.items() if k != "other_days"}
     if report.rows and sum(unusable.values()) == report.rows:
@@ -258,10 +262,15 @@ def check_covered(records: DemandRecords, date: str, first: int, last: int, path
         )
         raise DemandSourceError(f"demand.source {path} has no usable row: {why}{hint}")
     days = records.days
-    if ((days >= first) & (days <= last)).any():
-        return
     lo = report.first_day if report.first_day is not None else (days.min() if days.size else None)
     hi = report.last_day if report.last_day is not None else (days.max() if days.size else None)
+    first = day_number(date) + int(begin_s // 86_400)
+    last = day_number(date) + int(max(end_s - 1, 0) // 86_400)
+    if lo is not None and lo <= last and hi >= first:
+        return
+    appear = appearance_s(records.requests, date)
+    if ((appear >= begin_s) & (appear < end_s)).any():
+        return
     span = (
         f"its rows run from {day_label(int(lo))} to {day_label(int(hi))}"
         if lo is not None
@@ -290,7 +299,7 @@ def source_requests(
     last = day_number(demand.date) + int(max(end_s - 1, 0) // 86_400)
     zones = zone_partition(cfg)
     records = read_source(cfg, rng, days=(own - 1, last), zones=zones)  # a booking the day before
-    check_covered(records, demand.date, own, last, cfg.path)
+    check_covered(records, demand.date, begin_s, end_s, cfg.path)
     if zones is not None and not geo.projected:
         raise DemandSourceError(
             f"demand.source {cfg.path}: zones are lon/lat polygons, and the network has no "
@@ -325,6 +334,7 @@ def counts_line(counts: dict[str, int], samples: dict[str, list[str]] | None = N
         "before_window",
         "after_window",
         "dropoffs_outside_network",
+        "requests_scaled",
     )
     lost = ", ".join(
         f"{k} {v:,}" + (f" (e.g. {', '.join(samples[k][:2])})" if samples.get(k) else "")

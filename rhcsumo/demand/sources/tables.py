@@ -13,10 +13,11 @@ numbers row by row so that a bad cell is a counted row, not a failed read.
 - **Times** (:func:`parse_times`), to the local wall clock of ``time_zone``:
   - a date-time without offset (``2024-01-05 17:03:00``) is already local wall-clock time;
   - one with an offset or ``Z`` (``2008-05-20T17:03:12-07:00``) is converted to ``time_zone``;
-  - a number is Unix seconds (UTC), converted to ``time_zone``; but an 8-digit number is a
-    date in ISO 8601's basic format (``20240105``);
+  - a number is Unix seconds (UTC), converted to ``time_zone``; but an 8-digit whole number
+    that is a date (``20240105``, as text or a number) is that date's local midnight;
   - ``time_format`` (strftime codes) reads other layouts, e.g. ``%m/%d/%Y %I:%M:%S %p``, or
-    numbers such as ``2024010517`` (``%Y%m%d%H``); an offset (``%z``) is then converted too.
+    numbers such as ``2024010517`` (``%Y%m%d%H``); with ``%z`` or ``%Z`` in it the cells'
+    offsets are converted to ``time_zone``, without them the cells are wall-clock times.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ PARQUET_SUFFIXES = (".parquet", ".pq")
 # Unix seconds a record may have: 1970 (exclusive) to 2100.
 UNIX_RANGE_S = (0, 4_102_444_800)
 # An offset after a time of day (a date alone, 2024-01-05, ends in digits that look like one).
-_OFFSET = re.compile(r"[T ]\d{1,2}(?::\d{2}){0,2}(?:[.,]\d+)?\s*(?:Z|[+-]\d\d(?::?\d\d)?)$")
+_OFFSET = re.compile(r"[T ]\d{1,2}(?::?\d{2}){0,2}(?:[.,]\d+)?\s*(?:Z|[+-]\d\d(?::?\d\d)?)$")
 # Local days a wall-clock time may fall on: 1970 to 2100, as for the Unix times.
 _MAX_WALL_S = UNIX_RANGE_S[1]
 
@@ -76,11 +77,17 @@ def read_table(
         )
     try:
         sep = "\t" if ".tsv" in name else _separator(path)
-        options = {"sep": sep, "dtype": str, "keep_default_na": False, "index_col": False}
+        options = {
+            "sep": sep,
+            "dtype": str,
+            "keep_default_na": False,
+            "index_col": False,
+            "skipinitialspace": True,
+        }
         names = [str(c) for c in pd.read_csv(path, nrows=0, **options).columns]
         found = find_columns(names, fields, chosen, path)
         usecols = sorted(set(found.values()))
-        frame = pd.read_csv(path, usecols=usecols, skipinitialspace=True, **options)
+        frame = pd.read_csv(path, usecols=usecols, **options)
     except UnicodeDecodeError as exc:
         raise DemandSourceError(
             f"{what} {path} is not UTF-8 text ({exc.reason} at byte {exc.start}); save it as UTF-8"
@@ -96,10 +103,12 @@ def read_table(
 
 
 def _separator(path: Path) -> str:
-    """The CSV's separator: whichever of ``,`` ``;`` ``|`` and tab its header line has most."""
+    """The CSV's separator: whichever of ``,`` ``;`` ``|`` and tab the header line (its first
+    line that is not blank, outside quotes) has most."""
     opener = gzip.open if path.name.lower().endswith(".gz") else open
     with opener(path, "rt", encoding="utf-8", errors="replace") as handle:
-        header = handle.readline()
+        header = next((line for line in handle if line.strip()), "")
+    header = re.sub(r'"[^"]*"', "", header)  # a quoted name may hold any separator
     counts = {sep: header.count(sep) for sep in (",", ";", "\t", "|")}
     best = max(counts, key=lambda sep: counts[sep])
     return best if counts[best] else ","
@@ -133,7 +142,10 @@ def _parquet_names(path: Path, what: str) -> list[str]:
 
 def _parquet(path: Path, what: str, columns: list[str]) -> pd.DataFrame:
     try:
-        return pd.read_parquet(path, columns=columns).reset_index(drop=True)
+        import pyarrow.parquet as pq
+
+        # without pandas' metadata, so that a column written as the index stays a column
+        return pq.read_table(path, columns=columns).to_pandas(ignore_metadata=True)
     except Exception as exc:  # pyarrow raises its own errors (and OSError) for a bad file
         if isinstance(exc, MemoryError):
             raise
@@ -264,14 +276,14 @@ def parse_times(
     values: pd.Series, time_zone: str, time_format: str | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Local day number, seconds since local midnight, an ok-flag, and the instant (Unix
-    seconds where the cell fixes one: an offset, UTC or a number; else the wall clock) of each
-    cell (see the module docstring); a cell that is not a time, or out of 1970-2100, is not
-    ok."""
+    seconds where the cell fixes one: an offset, UTC or a Unix number; NaN for a wall-clock
+    time) of each cell (see the module docstring); a cell that is not a time, or out of
+    1970-2100, is not ok."""
     wall, instant = _wall_seconds(values, time_zone, time_format)
     ok = np.isfinite(wall) & (wall > UNIX_RANGE_S[0]) & (wall < _MAX_WALL_S)
     safe = np.where(ok, wall, 0.0)
     day = np.floor(safe / 86_400).astype(np.int64)
-    return day, safe - day * 86_400.0, ok, np.where(np.isnan(instant), wall, instant)
+    return day, safe - day * 86_400.0, ok, np.where(ok, instant, np.nan)
 
 
 def _wall_seconds(
@@ -283,29 +295,67 @@ def _wall_seconds(
         if getattr(values.dt, "tz", None) is None:
             return _seconds(values), np.full(len(values), np.nan)
         return _aware(values, time_zone)
-    if time_format is None and _numeric(values):
-        unix = values.to_numpy(dtype=float, na_value=np.nan)
-        return _from_unix(unix, time_zone), _unix_ok(unix)
-    if _numeric(values):  # numbers to be read with time_format: 2024010517 is %Y%m%d%H
-        values = pd.Series(pd.array(values).astype("Int64").astype(str), index=values.index)
+    if _numeric(values):
+        number = values.to_numpy(dtype=float, na_value=np.nan)
+        if time_format is None:
+            return _from_numbers(number, time_zone)
+        values = pd.Series(_number_text(number), index=values.index)  # 2024010517: %Y%m%d%H
     text = values.astype(str).str.strip()
     wall, instant = np.full(len(text), np.nan), np.full(len(text), np.nan)
     present = given(text)
-    aware = present & _has_offset(text)
+    if time_format is not None:  # the format says whether a cell has an offset
+        aware = present & bool(re.search(r"%[zZ]", time_format))
+    else:
+        aware = present & _has_offset(text)
     naive = present & ~aware
     fmt = time_format or "ISO8601"
     if naive.any():
-        wall[naive] = _seconds(pd.to_datetime(text[naive], errors="coerce", format=fmt))
+        try:
+            stamps = pd.to_datetime(text[naive], errors="coerce", format=fmt)
+        except ValueError:  # offsets the pattern did not see: read them as instants
+            stamps = None
+        if stamps is None or getattr(stamps.dt, "tz", None) is not None:
+            aware, naive = present, np.zeros_like(present)
+        else:
+            wall[naive] = _seconds(stamps)
     if aware.any():
         stamps = pd.to_datetime(text[aware], errors="coerce", utc=True, format=fmt)
         wall[aware], instant[aware] = _aware(stamps, time_zone)
     if time_format is None:
-        # what is no date-time may be Unix seconds (a plain number is no ISO 8601 date-time,
-        # but an 8-digit one reads as a basic-format date, 20080520)
+        # what is no date-time may be a number: Unix seconds, or an 8-digit date
         rest = present & np.isnan(wall)
         if rest.any():
-            unix = pd.to_numeric(text[rest], errors="coerce").to_numpy(dtype=float, na_value=np.nan)
-            wall[rest], instant[rest] = _from_unix(unix, time_zone), _unix_ok(unix)
+            number = pd.to_numeric(text[rest], errors="coerce").to_numpy(
+                dtype=float, na_value=np.nan
+            )
+            wall[rest], instant[rest] = _from_numbers(number, time_zone)
+    return wall, instant
+
+
+def _number_text(number: np.ndarray) -> np.ndarray:
+    """Numbers as text for a time_format: whole ones without a fraction, NaN as empty."""
+    whole = np.isfinite(number) & (number == np.round(number)) & (np.abs(number) < 1e18)
+    out = np.full(number.shape, "", dtype=object)
+    out[whole] = number[whole].astype(np.int64).astype(str)
+    rest = np.isfinite(number) & ~whole
+    out[rest] = number[rest].astype(str)
+    return out
+
+
+def _from_numbers(number: np.ndarray, time_zone: str) -> tuple[np.ndarray, np.ndarray]:
+    """Wall clock and instant of numbers: an 8-digit whole number that is a date (20240105) is
+    that date's local midnight; any other number is Unix seconds."""
+    wall, instant = _from_unix(number, time_zone), _unix_ok(number)
+    eight = np.isfinite(number) & (number >= 19000101) & (number <= 21001231)
+    eight &= number == np.round(number)
+    if eight.any():
+        dates = pd.to_datetime(
+            pd.Series(number[eight].astype(np.int64).astype(str)), format="%Y%m%d", errors="coerce"
+        )
+        seconds = _seconds(dates)
+        is_date = np.isfinite(seconds)
+        idx = np.flatnonzero(eight)[is_date]
+        wall[idx], instant[idx] = seconds[is_date], np.nan
     return wall, instant
 
 

@@ -20,8 +20,9 @@ A row is not used, and is counted with ``file:line`` samples, when its
 
 - ``unparseable_time``: pickup time (or a given drop-off or earliest-pickup time) is not a time
   of 1970-2100;
-- ``dropoff_before_pickup``: drop-off is before its pickup (as instants where the times carry
-  an offset: a trip across the repeated hour of a DST change is kept);
+- ``dropoff_before_pickup``: drop-off is before its pickup (as instants where both times fix
+  one, by an offset or as Unix seconds: a trip across the repeated hour of a DST change is
+  kept; else on the wall clock);
 - ``bad_coordinates``: coordinates are not numbers, out of range, or exactly 0, 0 (the TLC's
   "no fix");
 - ``missing_zone`` / ``unknown_zone``: zone id is empty / not in the zone file, as written or
@@ -114,11 +115,19 @@ def read_trip_records(
         d, sec, ok_, instant = parse_times(cells, time_zone, time_format)
         reject("unparseable_time", present & ~ok_)
         out[name] = np.where(present & ok_, (d - day) * 86_400.0 + sec, np.nan)
-        if field == "dropoff_time":  # by the instants where known: DST's repeated hour
-            reject("dropoff_before_pickup", present & ok_ & (instant < picked))
+        if field == "dropoff_time":  # as instants where both times fix one (DST's repeat)
+            both = np.isfinite(instant) & np.isfinite(picked)
+            with np.errstate(invalid="ignore"):
+                earlier = np.where(both, instant < picked, out[name] < second)
+            reject("dropoff_before_pickup", present & ok_ & earlier)
     for end, prefix in (("origin", "pickup"), ("destination", "dropoff")):
-        by_zone = _zones(table, found, f"{prefix}_zone", zones, path, end)
         by_xy = _coordinates(table, found, prefix)
+        # with coordinates, a zone column is only a fallback, used when there is a zone file
+        by_zone = (
+            None
+            if by_xy is not None and zones is None
+            else _zones(table, found, f"{prefix}_zone", zones, path, end)
+        )
         if by_xy is None and by_zone is None:
             raise DemandSourceError(
                 f"{path}: no {prefix} location: neither {prefix}_lon/{prefix}_lat nor "
@@ -177,7 +186,7 @@ def _zones(
         return None
     if zones is None:
         raise DemandSourceError(
-            f"{path}: the {end} can be a zone id (column {found[field]!r}); give "
-            "source.zone_file, the zones' polygons (or name the coordinates in source.columns)"
+            f"{path}: the {end} is a zone id (column {found[field]!r}); give source.zone_file, "
+            "the zones' polygons (or name the coordinates in source.columns)"
         )
     return match_zones(zone_ids(table[found[field]]), zones)

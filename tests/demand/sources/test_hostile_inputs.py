@@ -37,9 +37,7 @@ def test_an_empty_table_is_zero_rows_and_then_a_clear_error(tmp_path):
         records = read_trip_records(path, "UTC", zones=("1", "2"))
         assert records.report.rows == 0 and records.requests.empty
         with pytest.raises(DemandSourceError, match=r"outside demand.source .*: it has no row"):
-            check_covered(
-                records, "2024-01-05", day_number("2024-01-05"), day_number("2024-01-05"), path
-            )
+            check_covered(records, "2024-01-05", 0, 86_400, path)
 
 
 def test_zero_padded_zone_ids_match_either_way():
@@ -138,19 +136,74 @@ def test_zone_hours_blank_dropoffs_hours_with_other_slots_and_null_spellings(tmp
 
 
 def test_dates_outside_the_source_and_sources_with_no_usable_row(tmp_path):
-    text = "pickup_time,pickup_lon,pickup_lat,dropoff_lon,dropoff_lat\n"
-    rows = "".join(f"2024-01-0{d} 17:00,-87.6,41.8,-87.7,41.9\n" for d in (4, 5))
+    text = "pickup_time,pickup_lon,pickup_lat,dropoff_lon,dropoff_lat,earliest_pickup\n"
+    rows = "".join(f"2024-01-0{d} 17:00,-87.6,41.8,-87.7,41.9,\n" for d in (4, 5))
     records = read_trip_records(_write(tmp_path, text + rows), "UTC")
-    d6 = day_number("2024-01-06")
     with pytest.raises(DemandSourceError, match="rows run from 2024-01-04 to 2024-01-05"):
-        check_covered(records, "2024-01-06", d6, d6, "t.csv")
-    check_covered(records, "2024-01-05", d6 - 1, d6 - 1, "t.csv")
-    us = text + "01/05/2024 05:00:00 PM,-87.6,41.8,-87.7,41.9\n"
+        check_covered(records, "2024-01-06", 0, 86_400, "t.csv")
+    check_covered(records, "2024-01-05", 0, 86_400, "t.csv")
+    # a ride booked on the 5th for the 6th appears in the 6th's window
+    booked = text + "2024-01-05 22:00,-87.6,41.8,-87.7,41.9,2024-01-06 08:00\n"
+    records = read_trip_records(_write(tmp_path, booked, "b.csv"), "UTC")
+    check_covered(records, "2024-01-06", 0, 86_400, "b.csv")
+    us = text + "01/05/2024 05:00:00 PM,-87.6,41.8,-87.7,41.9,\n"
     records = read_trip_records(_write(tmp_path, us, "us.csv"), "UTC")
     with pytest.raises(DemandSourceError, match=r"no usable row: unparseable_time 1 .*time_format"):
-        check_covered(records, "2024-01-05", d6 - 1, d6 - 1, "us.csv")
-    table = _write(tmp_path, "date,hour,zone,pickups\n2024-01-04,8,a,2\n", "z.csv")
+        check_covered(records, "2024-01-05", 0, 86_400, "us.csv")
+    table = _write(
+        tmp_path, "date,hour,zone,pickups\n2024-01-04,8,a,2\n2024-01-09,8,a,0\n", "z.csv"
+    )
     d = day_number("2024-03-01")
     records = read_zone_hours(table, np.random.default_rng(0), ("a",), "UTC", days=(d - 1, d))
-    with pytest.raises(DemandSourceError, match="rows run from 2024-01-04 to 2024-01-04"):
-        check_covered(records, "2024-03-01", d, d, "z.csv")
+    with pytest.raises(DemandSourceError, match="rows run from 2024-01-04 to 2024-01-09"):
+        check_covered(records, "2024-03-01", 0, 86_400, "z.csv")
+    # a day inside the source with no request is no error (the run warns)
+    d = day_number("2024-01-06")
+    records = read_zone_hours(table, np.random.default_rng(0), ("a",), "UTC", days=(d - 1, d))
+    check_covered(records, "2024-01-06", 0, 86_400, "z.csv")
+
+
+def test_the_second_audit(tmp_path):
+    # a space after each comma of the header
+    text = "pickup_time, pickup_zone, dropoff_zone\n2024-01-05 17:00, a, b\n"
+    assert len(read_trip_records(_write(tmp_path, text), "UTC", zones=("a", "b")).requests) == 1
+    # coordinates with a zone column but no zone file: the coordinates
+    text = "pickup_time,pickup_lon,pickup_lat,pickup_zone,dropoff_lon,dropoff_lat\n"
+    text += "2024-01-05 17:00,-87.6,41.8,8,-87.7,41.9\n"
+    assert len(read_trip_records(_write(tmp_path, text, "c.csv"), "UTC").requests) == 1
+    # offsets after basic-format times; offsets by the time_format
+    ny = "America/New_York"
+    for cells, fmt, hours in (
+        (["20240105T170312Z", "2024-01-05T1703Z"], None, [12, 12]),
+        (["2024-01-05 17:03:12 UTC"], "%Y-%m-%d %H:%M:%S %Z", [12]),
+        (["20240105170312-0500", "20240105170312-0400"], "%Y%m%d%H%M%S%z", [17, 16]),
+        (["05-01-2024 17-03"], "%d-%m-%Y %H-%M", [17]),
+    ):
+        _, second, ok, _ = parse_times(pd.Series(cells), ny, fmt)
+        assert ok.all() and list(second // 3600) == hours, cells
+    # a naive drop-off after an aware pickup: compared on the wall clock
+    text = "pickup_time,dropoff_time,pickup_lon,pickup_lat,dropoff_lon,dropoff_lat\n"
+    text += "2024-01-05T17:00:00-05:00,2024-01-05 17:10:00,-73.9,40.7,-73.8,40.7\n"
+    assert len(read_trip_records(_write(tmp_path, text, "m.csv"), ny).requests) == 1
+    # Parquet: a column written as the index; 8-digit dates as numbers; fractions and a format
+    frame = pd.DataFrame(
+        {"pickup_time": ["2024-01-05 17:00"], "pickup_zone": ["a"], "dropoff_zone": ["b"]}
+    )
+    frame.set_index("pickup_time").to_parquet(tmp_path / "i.parquet")
+    assert len(read_trip_records(tmp_path / "i.parquet", "UTC", zones=("a", "b")).requests) == 1
+    day, second, ok, _ = parse_times(pd.Series([20240105, 20240106]), "UTC")
+    assert ok.all() and list(day - day_number("2024-01-05")) == [0, 1] and (second == 0).all()
+    _, _, ok, _ = parse_times(pd.Series([2024010517.0, 2024010517.5]), "UTC", "%Y%m%d%H")
+    assert list(ok) == [True, False]
+    # a quoted header name full of semicolons does not make them the separator
+    text = 'pickup_time,"notes; a; b; c",pickup_zone,dropoff_zone\n2024-01-05 17:00,x,a,b\n'
+    assert (
+        len(read_trip_records(_write(tmp_path, text, "q.csv"), "UTC", zones=("a", "b")).requests)
+        == 1
+    )
+    # an all-empty drop-offs column is no drop-off count
+    text = "date,hour,zone,pickups,dropoffs\n2024-01-05,8,a,3,\n2024-01-05,8,b,1,\n"
+    records = read_zone_hours(
+        _write(tmp_path, text, "e.csv"), np.random.default_rng(0), ("a", "b"), "UTC"
+    )
+    assert records.dropoffs is None and records.report.notes == {"dropoffs_column_empty": 2}

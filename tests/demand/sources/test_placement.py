@@ -117,6 +117,7 @@ def test_window_coordinates_edges_and_what_is_not_placed(geo, zones):
     assert "2 before the window, 1 after it, 6 in it" in line
     assert "pickups_outside_network 1 (e.g. f.csv:5)" in line
     assert "1 drop-offs outside the network, at its boundary" in line
+    assert "requests_scaled" not in counts_line({**window.counts, "requests_scaled": 9})
     assert c["before_window"] == 2 and c["after_window"] == 1  # the day before, 16:56; the next day
     assert c["pickups_outside_network"] == 1  # off the map
     assert c["origin_edge_not_in_network"] == 1
