@@ -15,11 +15,13 @@ from rhcsumo.errors import ConfigError, TraceError
 
 
 def learning_days(
-    cfg: HistoryConfig, selection: DaySelection, held_out: str | None
+    cfg: HistoryConfig, selection: DaySelection, held_out: str | None, data: str | None = None
 ) -> tuple[np.ndarray, dict[str, str]]:
     """The complete days without ``history.exclude_dates`` and ``held_out``, and why each
-    other day of the traces is left out. A listed date that is no day of the traces, and a
-    selection that leaves no day, are ConfigErrors."""
+    other day of the data (``data``: by default "the traces in <history.traces>") is left
+    out. A listed date that is no day of the data, and a selection that leaves no day, are
+    ConfigErrors."""
+    data = data or f"the traces in {cfg.traces}"
     labels = [history.day_label(int(d)) for d in selection.used]
     known = sorted([*labels, *selection.excluded])
     excluded = dict(selection.excluded)
@@ -27,8 +29,8 @@ def learning_days(
         if date not in known:
             span = f"they run from {known[0]} to {known[-1]}" if known else "they hold no day"
             raise ConfigError(
-                f"history.exclude_dates: {date} is not a day of the traces in {cfg.traces} "
-                f"({span}); remove it or correct it"
+                f"history.exclude_dates: {date} is not a day of {data} ({span}); remove it or "
+                "correct it"
             )
         excluded.setdefault(date, "history.exclude_dates")
     if held_out is not None and held_out in labels:
@@ -45,9 +47,9 @@ def learning_days(
         if held_out in labels:
             what.append(f"holding out demand.date {held_out} (history.model: leave-day-out)")
         raise ConfigError(
-            f"no day left to learn from: the traces in {cfg.traces} have {len(labels)} "
-            f"complete day(s) ({', '.join(dropped)}), and {' and '.join(what)} leave(s) out "
-            "all of them; exclude fewer dates"
+            f"no day left to learn from: {data}: {len(labels)} complete day(s) "
+            f"({', '.join(dropped)}), and {' and '.join(what)} leave(s) out all of them; "
+            "exclude fewer dates"
         )
     return used.astype(np.int64), excluded
 

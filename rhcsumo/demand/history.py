@@ -27,6 +27,7 @@ Conventions, stated once:
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -89,7 +90,13 @@ def is_weekend_day(day: np.ndarray) -> np.ndarray:
 
 
 def day_label(day: int) -> str:
+    """The ISO date of a local day number."""
     return str(np.datetime64(int(day), "D"))
+
+
+def day_number(date: Any) -> int:
+    """The local day number (days since 1970-01-01) of an ISO date or a ``datetime.date``."""
+    return int(np.datetime64(date, "D").astype(np.int64))
 
 
 # ----------------------------------------------------------------------------- pairs of records

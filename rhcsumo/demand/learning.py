@@ -140,7 +140,7 @@ def learn_demand(
     if cfg.source is not None:  # trip records, zone-hours, OD matrices or SUMO routes
         from rhcsumo.demand.sources.learning import learn_from_source
 
-        return learn_from_source(scenario, progress, held_out, tables)
+        return learn_from_source(scenario, held_out)  # no progress bar, no idle table
     t2 = scenario.mobility_slot_s()
     check_sizes(model_estimates(scenario, scenario.regions.n))
     started = time.perf_counter()

@@ -219,10 +219,6 @@ def replay_days(
     return out
 
 
-def _day_number(date: str) -> int:
-    return int(np.datetime64(date, "D").astype(np.int64))
-
-
 def replayed_inputs(days: dict[str, dict[str, Any]], edge_region: np.ndarray) -> LearnInputs:
     """The learning inputs of the replayed requests (see the module docstring)."""
     parts: dict[str, list[np.ndarray]] = {name: [] for name in LearnInputs.__dataclass_fields__}
@@ -233,7 +229,7 @@ def replayed_inputs(days: dict[str, dict[str, Any]], edge_region: np.ndarray) ->
         origin, destination = origin[replayed], destination[replayed]
         seconds = np.floor(day["time_s"][replayed]).astype(np.int64)
         local = history.local_seconds(day["dropoff_time"][replayed])
-        number = np.full(seconds.size, _day_number(date), dtype=np.int64)
+        number = np.full(seconds.size, history.day_number(date), dtype=np.int64)
         for name, values in (
             ("pickup_day", number),
             ("pickup_second", seconds),
@@ -277,7 +273,9 @@ def consistency(model: DemandModel, inputs: LearnInputs) -> dict[str, Any]:
     slots = history.SECONDS_PER_DAY // model.slot_s
     out: dict[str, Any] = {}
     for t, name in enumerate(DAY_TYPES):
-        days = np.array(sorted(_day_number(d) for d in model.days.get(name, [])), dtype=np.int64)
+        days = np.array(
+            sorted(history.day_number(d) for d in model.days.get(name, [])), dtype=np.int64
+        )
         if days.size == 0:
             continue
         counts = daily_counts(

@@ -165,11 +165,9 @@ def _plain_records_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs
             f"network {network.path.name} has no geo-projection; {fix}"
         )
     partition = network.partition(scenario.regions.rows, scenario.regions.cols)
-    region_edges = edges_by_region(network, partition)
+    edge_region = partition.region_of(network.edge_mid_xy)  # as edges_by_region places them
+    region_edges = [np.flatnonzero(edge_region == j) for j in range(partition.n)]
     _warn_empty(region_edges)
-    edge_region = np.full(network.n_edges, -1, dtype=np.int64)
-    for j, edges in enumerate(region_edges):
-        edge_region[edges] = j
     window = source_requests(
         demand,
         np.random.default_rng([sim.seed, SEED_STREAM_DEMAND]),

@@ -67,6 +67,8 @@ def read_source(
         from rhcsumo.demand.sources.sumo_routes import read_sumo_routes
 
         records = read_sumo_routes(cfg.path, cfg.date)
+    if records.report.first_day is None:  # a reader that filters no day: its rows' days
+        records.report.span(records.days)
     for line in records.report.summary_lines():
         log.info("%s", line)
     return records

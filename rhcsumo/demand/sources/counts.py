@@ -36,14 +36,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
-from rhcsumo.demand.sources.schema import (
-    DROPOFF_SCHEMA,
-    DemandRecords,
-    SourceReport,
-    day_number,
-    frame,
-)
+from rhcsumo.demand.history import day_number
+from rhcsumo.demand.sources.schema import DROPOFF_SCHEMA, DemandRecords, SourceReport, frame
 from rhcsumo.demand.sources.tables import (
     given,
     match_zones,
@@ -106,7 +102,7 @@ class _Rows:
         if zones is None:
             raise DemandSourceError(f"{self.path}: zone ids need source.zone_file")
         ids = match_zones(zone_ids(self.table[self.found[field]]), zones)
-        self.reject("missing_zone", np.array([z is None for z in ids], dtype=bool))
+        self.reject("missing_zone", pd.isna(ids))
         self.reject("unknown_zone", ~np.isin(ids.astype(str), np.array(zones, dtype=str)))
         return ids
 
@@ -207,6 +203,11 @@ def _draw_in_slot(
     return order[np.clip(drawn, starts[slot], ends[slot])]
 
 
+def _in_time_order(requests: pd.DataFrame) -> pd.DataFrame:
+    order = np.lexsort((requests["time_s"].to_numpy(), requests["day"].to_numpy()))
+    return requests.iloc[order].reset_index(drop=True)
+
+
 def _times(
     rng: np.random.Generator, day: np.ndarray, start: np.ndarray, slot_s: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -261,9 +262,9 @@ def read_zone_hours(
         drop_row = np.repeat(np.arange(day.size), n_drop)
         d_day, d_t = _times(rng, day[drop_row], start[drop_row], slot_s)
         drops = frame({"day": d_day, "time_s": d_t, "zone": zone[drop_row]}, DROPOFF_SCHEMA)
-    order = np.lexsort((requests["time_s"].to_numpy(), requests["day"].to_numpy()))
-    requests = requests.iloc[order].reset_index(drop=True)
-    return DemandRecords(requests=requests, report=rows.report, has_days=has_days, dropoffs=drops)
+    return DemandRecords(
+        requests=_in_time_order(requests), report=rows.report, has_days=has_days, dropoffs=drops
+    )
 
 
 def read_od_matrix(
@@ -297,14 +298,4 @@ def read_od_matrix(
             "source_row": rows.labels[k][row],
         }
     )
-    order = np.lexsort((requests["time_s"].to_numpy(), requests["day"].to_numpy()))
-    return DemandRecords(
-        requests=requests.iloc[order].reset_index(drop=True),
-        report=rows.report,
-        has_days=has_days,
-    )
-
-
-def expanded_total(records: DemandRecords) -> int:
-    """Requests drawn from the counts (for the limits)."""
-    return len(records.requests) + (0 if records.dropoffs is None else len(records.dropoffs))
+    return DemandRecords(requests=_in_time_order(requests), report=rows.report, has_days=has_days)

@@ -21,6 +21,7 @@ paper's model (pickups, drop-offs and trips by local day, second and region), an
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from pathlib import Path
 from typing import Any
@@ -29,10 +30,12 @@ import numpy as np
 import pandas as pd
 import shapely
 
-from rhcsumo.demand.model import LearnInputs
+from rhcsumo.demand.days import learning_days
+from rhcsumo.demand.history import day_label, is_weekend_day
+from rhcsumo.demand.model import DaySelection, LearnInputs
 from rhcsumo.demand.sources import read_source, zone_partition
 from rhcsumo.demand.sources.placement import ZoneEdges, place_requests
-from rhcsumo.demand.sources.schema import DemandRecords, day_label
+from rhcsumo.demand.sources.schema import DemandRecords
 from rhcsumo.errors import DemandSourceError
 from rhcsumo.files import sha256_of
 
@@ -66,19 +69,20 @@ def _code_fingerprint() -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def select_days(records: DemandRecords, min_share: float) -> tuple[np.ndarray, dict[str, str]]:
+def select_days(records: DemandRecords, min_share: float) -> DaySelection:
     """The days with at least ``min_share`` of the median day's requests, and why the others
-    are left out."""
+    are left out (then :func:`rhcsumo.demand.days.learning_days` applies ``exclude_dates`` and
+    the held-out date, as for traces)."""
     days, counts = np.unique(records.requests["day"].to_numpy(), return_counts=True)
     if not records.has_days or days.size <= 1:
-        return days.astype(np.int64), {}
+        return DaySelection(days.astype(np.int64), {})
     median = float(np.median(counts))
     used = counts >= min_share * median
     excluded = {
         day_label(int(d)): f"{int(c):,} requests, {c / median:.0%} of the median day"
         for d, c in zip(days[~used], counts[~used], strict=True)
     }
-    return days[used].astype(np.int64), excluded
+    return DaySelection(days[used].astype(np.int64), excluded)
 
 
 def _seconds(day: np.ndarray, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -153,12 +157,11 @@ def _regions(frame: pd.DataFrame, prefix: str, partition: Any, zones: Any) -> np
     if xy.any():
         region[xy] = partition.region_of(np.column_stack([lon[xy], lat[xy]]), clip=False)
     zone_ids = frame[f"{key}zone"].to_numpy()
-    by_zone = ~xy & np.array([z is not None for z in zone_ids], dtype=bool)
+    by_zone = ~xy & pd.notna(zone_ids)
     if by_zone.any():
         points = shapely.get_coordinates(shapely.point_on_surface(zones.shapes))
-        index = {name: i for i, name in enumerate(zones.names)}
         zone_region = partition.region_of(points, clip=False)
-        region[by_zone] = [zone_region[index[str(z)]] for z in zone_ids[by_zone]]
+        region[by_zone] = zone_region[pd.Index(zones.names).get_indexer(zone_ids[by_zone])]
     if (~xy & ~by_zone).any():
         raise DemandSourceError(
             "a source that places requests on SUMO edges needs the scenario's network "
@@ -180,7 +183,7 @@ def off_network(records: DemandRecords, partition: Any, zones: Any) -> LearnInpu
 
 
 def learning_inputs(
-    scenario: Any, partition: Any, geo: Any, progress: bool = False
+    scenario: Any, partition: Any, geo: Any
 ) -> tuple[LearnInputs, DemandRecords, dict[str, Any]]:
     """Read ``history.source`` and turn it into learning inputs (see the module docstring)."""
     cfg = scenario.history.source
@@ -200,36 +203,7 @@ def learning_inputs(
     return inputs, records, counts
 
 
-def source_days(
-    cfg: Any, records: DemandRecords, held_out: str | None
-) -> tuple[np.ndarray, dict[str, str]]:
-    """The days to learn on: :func:`select_days` less ``exclude_dates`` and ``held_out``."""
-    used, excluded = select_days(records, cfg.min_day_share)
-    labels = [day_label(int(d)) for d in used]
-    known = sorted([*labels, *excluded])
-    for date in cfg.exclude_dates or []:
-        if date not in known:
-            raise DemandSourceError(
-                f"history.exclude_dates: {date} is not a day of history.source {cfg.source.path} "
-                f"(its days run from {known[0]} to {known[-1]}); remove it or correct it"
-            )
-        excluded.setdefault(date, "history.exclude_dates")
-    if held_out is not None and held_out in labels:
-        excluded[held_out] = "held out: the run's demand.date (history.model: leave-day-out)"
-    left = set(cfg.exclude_dates or []) | {held_out}
-    kept = np.array([d for d, label in zip(used, labels, strict=True) if label not in left])
-    if kept.size == 0:
-        raise DemandSourceError(
-            f"no day left to learn from in history.source {cfg.source.path}: it has "
-            f"{len(labels)} full day(s) and history.exclude_dates or the held-out date leave "
-            "out all of them"
-        )
-    return kept.astype(np.int64), excluded
-
-
-def learn_from_source(
-    scenario: Any, progress: bool = True, held_out: str | None = None, tables: bool = True
-) -> Any:
+def learn_from_source(scenario: Any, held_out: str | None = None) -> Any:
     """``learn-demand`` with ``history.source``: a :class:`rhcsumo.demand.learning.LearnResult`
     (no idle-distance table: a source has no vacant driving)."""
     import time
@@ -259,8 +233,10 @@ def learn_from_source(
         except NetworkError:
             geo = None  # not geo-referenced: the regions' own placement
     partition = build_partition(scenario, None)
-    inputs, records, placed = learning_inputs(scenario, partition, geo, progress)
-    days, excluded = source_days(cfg, records, held_out)
+    inputs, records, placed = learning_inputs(scenario, partition, geo)
+    days, excluded = learning_days(
+        cfg, select_days(records, cfg.min_day_share), held_out, f"history.source {cfg.source.path}"
+    )
     model = fit(
         inputs,
         days,
@@ -279,9 +255,8 @@ def learn_from_source(
         "exclude_dates": list(cfg.exclude_dates or []),
         "held_out": held_out,
     }
-    model = type(model)(**{**model.__dict__, "learning": learning})
     hourly: dict[str, Any] = {}
-    weekdays = days[~_weekend(days)]
+    weekdays = days[~is_weekend_day(days)]
     if cfg.cross_validate and records.has_days and weekdays.size > 1:
         counts = trip_counts(inputs, weekdays, 3600, partition.n)
         hourly = {"weekday": mobility_cv_error(counts, cfg.bootstrap, cfg.seed + 10)}
@@ -299,11 +274,5 @@ def learn_from_source(
         "elapsed_s": round(time.perf_counter() - started, 3),
     }
     info = {**model.info, "source": {"rows": records.report.rows, "format": cfg.source.format}}
-    model = type(model)(**{**model.__dict__, "info": info})
+    model = dataclasses.replace(model, learning=learning, info=info)
     return LearnResult(model=model, summary=summary, by_hour=pd.DataFrame(), trips=records.requests)
-
-
-def _weekend(days: np.ndarray) -> np.ndarray:
-    from rhcsumo.demand import history
-
-    return history.is_weekend_day(days)

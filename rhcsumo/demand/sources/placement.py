@@ -34,13 +34,9 @@ import numpy as np
 import pandas as pd
 
 from rhcsumo.config.limits import MAX_REQUESTS
+from rhcsumo.demand.history import day_label, day_number, km_per_degree
 from rhcsumo.demand.replay import TraceWindow, _request_frame, place_points
-from rhcsumo.demand.sources.schema import (
-    SAMPLES_PER_REASON,
-    DemandRecords,
-    day_label,
-    day_number,
-)
+from rhcsumo.demand.sources.schema import SAMPLES_PER_REASON, DemandRecords
 from rhcsumo.demand.synthetic import warn_if_no_requests
 from rhcsumo.errors import DemandSourceError
 from rhcsumo.network.geo import GeoNetwork, PlainNetwork
@@ -50,8 +46,7 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class ZoneEdges:
-    """The taxi-usable edges of each zone (by midpoint) and the cumulative length shares to
-    draw from."""
+    """The taxi-usable edges of each zone (by midpoint)."""
 
     names: tuple[str, ...]
     edges: tuple[np.ndarray, ...]
@@ -64,8 +59,7 @@ class ZoneEdges:
 
     def index(self, ids: np.ndarray) -> np.ndarray:
         """Zone index of each id (-1 for an unknown one)."""
-        lookup = {name: i for i, name in enumerate(self.names)}
-        return np.array([lookup.get(str(z), -1) for z in ids], dtype=np.int64)
+        return pd.Index(self.names).get_indexer(np.asarray(ids, dtype=object).astype(str))
 
     def draw(
         self,
@@ -77,8 +71,10 @@ class ZoneEdges:
         """An edge (length-weighted) and a uniform position on it in each zone (-1 where the
         zone has no edge); with ``avoid``, never that edge where the zone has another."""
         edge = np.full(zone.size, -1, dtype=np.int64)
+        order = np.argsort(zone, kind="stable")  # each zone's rows, in row order
+        bounds = np.searchsorted(zone[order], np.arange(len(self.names) + 1))
         for z in np.unique(zone[zone >= 0]):
-            rows = np.flatnonzero(zone == z)
+            rows = order[bounds[z] : bounds[z + 1]]
             candidates = self.edges[z]
             if candidates.size == 0:
                 continue
@@ -112,8 +108,14 @@ def _km_from_box(lon: np.ndarray, lat: np.ndarray, box: tuple[float, ...]) -> np
     with np.errstate(invalid="ignore"):
         dx = np.fmax(np.fmax(lon_min - lon, lon - lon_max), 0.0)
         dy = np.fmax(np.fmax(lat_min - lat, lat - lat_max), 0.0)
-    km_lon = 111.32 * np.cos(np.radians((lat_min + lat_max) / 2))
-    return np.hypot(dx * km_lon, dy * 110.57)
+    km_lat, km_lon = km_per_degree((lat_min + lat_max) / 2)
+    return np.hypot(dx * km_lon, dy * km_lat)
+
+
+def window_days(date: str, begin_s: float, end_s: float) -> tuple[int, int]:
+    """The first and last local day numbers that a run's window on ``date`` touches."""
+    first = day_number(date) + int(begin_s // 86_400)
+    return first, day_number(date) + int(max(end_s - 1, 0) // 86_400)
 
 
 def _base(requests: pd.DataFrame, date: str) -> np.ndarray:
@@ -150,7 +152,7 @@ def _end(
             edge[far] = -1
             failed["far_from_network"] = far
     zone_ids = requests[f"{prefix}_zone"].to_numpy()
-    by_zone = ~by_xy & np.array([z is not None for z in zone_ids], dtype=bool)
+    by_zone = ~by_xy & pd.notna(zone_ids)
     if by_zone.any():
         if zones is None:
             raise ValueError("zone ids need the zones' edges")
@@ -159,10 +161,9 @@ def _end(
         edge[by_zone], pos[by_zone] = e, p
         failed["zone_without_edges"] = by_zone & (edge < 0)
     edge_ids = requests[f"{prefix}_edge"].to_numpy()
-    by_edge = ~by_xy & ~by_zone & np.array([e is not None for e in edge_ids], dtype=bool)
+    by_edge = ~by_xy & ~by_zone & pd.notna(edge_ids)
     if by_edge.any():
-        lookup = {name: i for i, name in enumerate(net.edge_ids)}
-        e = np.array([lookup.get(str(x), -1) for x in edge_ids[by_edge]], dtype=np.int64)
+        e = pd.Index(net.edge_ids).get_indexer(edge_ids[by_edge].astype(str))
         length = net.edge_length_m[np.maximum(e, 0)]
         given = requests[f"{prefix}_pos_m"].to_numpy()[by_edge]
         given = np.where(given < 0, length + given, given)  # SUMO: negative from the end
@@ -261,11 +262,8 @@ def check_covered(
             else ""
         )
         raise DemandSourceError(f"demand.source {path} has no usable row: {why}{hint}")
-    days = records.days
-    lo = report.first_day if report.first_day is not None else (days.min() if days.size else None)
-    hi = report.last_day if report.last_day is not None else (days.max() if days.size else None)
-    first = day_number(date) + int(begin_s // 86_400)
-    last = day_number(date) + int(max(end_s - 1, 0) // 86_400)
+    lo, hi = report.first_day, report.last_day
+    first, last = window_days(date, begin_s, end_s)
     if lo is not None and lo <= last and hi >= first:
         return
     appear = appearance_s(records.requests, date)
@@ -295,10 +293,9 @@ def source_requests(
     from rhcsumo.demand.sources import read_source, zone_partition
 
     cfg = demand.source
-    own = day_number(demand.date) + int(begin_s // 86_400)  # the window's first day
-    last = day_number(demand.date) + int(max(end_s - 1, 0) // 86_400)
+    first, last = window_days(demand.date, begin_s, end_s)
     zones = zone_partition(cfg)
-    records = read_source(cfg, rng, days=(own - 1, last), zones=zones)  # a booking the day before
+    records = read_source(cfg, rng, days=(first - 1, last), zones=zones)  # a booking the day before
     check_covered(records, demand.date, begin_s, end_s, cfg.path)
     if zones is not None and not geo.projected:
         raise DemandSourceError(

@@ -5,10 +5,10 @@ the columns of :data:`REQUEST_SCHEMA`, and, where the source counts drop-offs ap
 trips (a zone-hour table), a table of drop-offs (:data:`DROPOFF_SCHEMA`).
 
 Times are local: ``day`` is the local day number (days since 1970-01-01 on the source's own
-wall clock, :func:`day_number`) and ``time_s`` the seconds since that day's local midnight. A
-place is given in one of three ways, per end of the trip: a longitude/latitude, a zone id of the
-source's zone file, or a SUMO edge (with an optional position on it); the columns of the other
-two ways are empty (NaN or None).
+wall clock, :func:`rhcsumo.demand.history.day_number`) and ``time_s`` the seconds since that
+day's local midnight. A place is given in one of three ways, per end of the trip: a
+longitude/latitude, a zone id of the source's zone file, or a SUMO edge (with an optional
+position on it); the columns of the other two ways are empty (NaN or None).
 
 - ``passengers``: persons of the request (1 when the source has none);
 - ``earliest_pickup_s``: when the passenger can first be picked up (NaN: at ``time_s``);
@@ -18,7 +18,6 @@ two ways are empty (NaN or None).
 
 from __future__ import annotations
 
-import datetime as dt
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,19 +51,6 @@ DROPOFF_SCHEMA: dict[str, str] = {
     "edge": "object",
 }
 SAMPLES_PER_REASON = 5
-EPOCH = dt.date(1970, 1, 1)
-
-
-def day_number(date: str | dt.date) -> int:
-    """The local day number of an ISO date (days since 1970-01-01)."""
-    if isinstance(date, str):
-        date = dt.date.fromisoformat(date)
-    return (date - EPOCH).days
-
-
-def day_label(day: int) -> str:
-    """The ISO date of a local day number."""
-    return (EPOCH + dt.timedelta(days=int(day))).isoformat()
 
 
 def frame(columns: dict[str, Any], schema: dict[str, str] = REQUEST_SCHEMA) -> pd.DataFrame:

@@ -81,6 +81,7 @@ from xml.parsers import expat
 
 import numpy as np
 
+from rhcsumo.demand import history
 from rhcsumo.demand.sources import schema
 from rhcsumo.errors import DemandSourceError, clip
 
@@ -108,7 +109,7 @@ COLUMNS = {  # where each field comes from (SourceReport.columns)
 _NUMBERS = tuple(f"{end}_{n}" for end in ("origin", "destination") for n in ("lon", "lat", "pos_m"))
 DAY_MS = 86_400_000
 MAX_TIME_S = 9_223_372_036_854_773  # beyond, SUMO: "exceeds the time value range"
-LAST_DAY = schema.day_number(dt.date.max)
+LAST_DAY = history.day_number(dt.date.max)
 CHUNK_BYTES = 1 << 20
 DEFAULT_MAX_PERSONS_PER_FLOW = 1_000_000
 _SIGNED = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
@@ -377,7 +378,7 @@ def _check_path(path: Path) -> None:
 
 def _first_day(date: str | dt.date, path: Path) -> int:
     try:
-        return schema.day_number(date)
+        return history.day_number(date)
     except (TypeError, ValueError):
         raise DemandSourceError(
             f"the date {clip(date)} given for SUMO route file {path} is not an ISO date: give the "

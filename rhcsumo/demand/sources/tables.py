@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import gzip
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,12 +37,10 @@ from rhcsumo.errors import DemandSourceError, clip
 
 TEXT_SUFFIXES = (".csv", ".csv.gz", ".txt", ".txt.gz", ".tsv", ".tsv.gz")
 PARQUET_SUFFIXES = (".parquet", ".pq")
-# Unix seconds a record may have: 1970 (exclusive) to 2100.
+# Unix seconds a record may have, and the wall-clock seconds: 1970 (exclusive) to 2100.
 UNIX_RANGE_S = (0, 4_102_444_800)
 # An offset after a time of day (a date alone, 2024-01-05, ends in digits that look like one).
 _OFFSET = re.compile(r"[T ]\d{1,2}(?::?\d{2}){0,2}(?:[.,]\d+)?\s*(?:Z|[+-]\d\d(?::?\d\d)?)$")
-# Local days a wall-clock time may fall on: 1970 to 2100, as for the Unix times.
-_MAX_WALL_S = UNIX_RANGE_S[1]
 
 
 @dataclass
@@ -120,18 +120,23 @@ def _labels(prefix: str, count: int, first: int) -> np.ndarray:
     return (prefix + numbers).to_numpy(dtype=object)
 
 
+@contextmanager
+def _pyarrow_errors(path: Path, what: str, failure: str) -> Iterator[None]:
+    """pyarrow's own errors (and OSError) for a bad file as one DemandSourceError line."""
+    try:
+        yield
+    except MemoryError:
+        raise
+    except Exception as exc:
+        reason = str(exc).replace(str(path), path.name).split(". ")[-1].strip()
+        raise DemandSourceError(f"{what} {path} {failure} ({clip(reason, quote=False)})") from None
+
+
 def _parquet_names(path: Path, what: str) -> list[str]:
     import pyarrow.parquet as pq
 
-    try:
+    with _pyarrow_errors(path, what, "is not a Parquet file, or a damaged one"):
         names = [str(n) for n in pq.read_schema(path).names]
-    except Exception as exc:  # pyarrow raises its own errors (and OSError) for a bad file
-        if isinstance(exc, MemoryError):
-            raise
-        reason = str(exc).replace(str(path), path.name).split(". ")[-1].strip()
-        raise DemandSourceError(
-            f"{what} {path} is not a Parquet file, or a damaged one ({clip(reason, quote=False)})"
-        ) from None
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise DemandSourceError(
@@ -141,18 +146,11 @@ def _parquet_names(path: Path, what: str) -> list[str]:
 
 
 def _parquet(path: Path, what: str, columns: list[str]) -> pd.DataFrame:
-    try:
-        import pyarrow.parquet as pq
+    import pyarrow.parquet as pq
 
+    with _pyarrow_errors(path, what, "cannot be read as Parquet"):
         # without pandas' metadata, so that a column written as the index stays a column
         return pq.read_table(path, columns=columns).to_pandas(ignore_metadata=True)
-    except Exception as exc:  # pyarrow raises its own errors (and OSError) for a bad file
-        if isinstance(exc, MemoryError):
-            raise
-        reason = str(exc).replace(str(path), path.name).split(". ")[-1].strip()
-        raise DemandSourceError(
-            f"{what} {path} cannot be read as Parquet ({clip(reason, quote=False)})"
-        ) from None
 
 
 def _key(name: str) -> str:
@@ -280,7 +278,7 @@ def parse_times(
     time) of each cell (see the module docstring); a cell that is not a time, or out of
     1970-2100, is not ok."""
     wall, instant = _wall_seconds(values, time_zone, time_format)
-    ok = np.isfinite(wall) & (wall > UNIX_RANGE_S[0]) & (wall < _MAX_WALL_S)
+    ok = np.isfinite(wall) & (wall > UNIX_RANGE_S[0]) & (wall < UNIX_RANGE_S[1])
     safe = np.where(ok, wall, 0.0)
     day = np.floor(safe / 86_400).astype(np.int64)
     return day, safe - day * 86_400.0, ok, np.where(ok, instant, np.nan)
@@ -345,7 +343,7 @@ def _number_text(number: np.ndarray) -> np.ndarray:
 def _from_numbers(number: np.ndarray, time_zone: str) -> tuple[np.ndarray, np.ndarray]:
     """Wall clock and instant of numbers: an 8-digit whole number that is a date (20240105) is
     that date's local midnight; any other number is Unix seconds."""
-    wall, instant = _from_unix(number, time_zone), _unix_ok(number)
+    wall, instant = _from_unix(number, time_zone)
     eight = np.isfinite(number) & (number >= 19000101) & (number <= 21001231)
     eight &= number == np.round(number)
     if eight.any():
@@ -381,24 +379,20 @@ def _aware(stamps: pd.Series, time_zone: str) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def _unix_ok(unix: np.ndarray) -> np.ndarray:
-    ok = np.isfinite(unix) & (unix > UNIX_RANGE_S[0]) & (unix < UNIX_RANGE_S[1])
-    return np.where(ok, unix, np.nan)
-
-
 def _seconds(stamps: pd.Series) -> np.ndarray:
     ns = stamps.to_numpy(dtype="datetime64[ns]").astype(np.int64).astype(float)
     ns[stamps.isna().to_numpy()] = np.nan
     return ns / 1e9
 
 
-def _from_unix(unix_s: np.ndarray, time_zone: str) -> np.ndarray:
-    out = np.full(unix_s.shape, np.nan)
+def _from_unix(unix_s: np.ndarray, time_zone: str) -> tuple[np.ndarray, np.ndarray]:
+    """Wall clock of ``time_zone`` and the instant of Unix seconds (NaN outside 1970-2100)."""
     ok = np.isfinite(unix_s) & (unix_s > UNIX_RANGE_S[0]) & (unix_s < UNIX_RANGE_S[1])
+    wall = np.full(unix_s.shape, np.nan)
     if ok.any():
         stamps = pd.Series(pd.to_datetime(unix_s[ok], unit="s", utc=True))
-        out[ok] = _seconds(stamps.dt.tz_convert(time_zone).dt.tz_localize(None))
-    return out
+        wall[ok] = _seconds(stamps.dt.tz_convert(time_zone).dt.tz_localize(None))
+    return wall, np.where(ok, unix_s, np.nan)
 
 
 def check_time_zone(name: Any) -> str:

@@ -139,7 +139,7 @@ def read_trip_records(
             x, y = by_xy
             blank = np.isnan(x) & np.isnan(y)
             if by_zone is not None:  # a row without coordinates falls back to its zone
-                use_zone = blank & np.array([z is not None for z in by_zone], dtype=bool)
+                use_zone = blank & pd.notna(by_zone)
             good = (np.abs(x) <= 180) & (np.abs(y) <= 90) & ~((x == 0) & (y == 0))
             reject("bad_coordinates", ~good & ~use_zone)
             out[f"{end}_lon"] = np.where(use_zone, np.nan, x)
@@ -147,7 +147,7 @@ def read_trip_records(
         else:
             use_zone[:] = True
         if by_zone is not None:
-            reject("missing_zone", use_zone & np.array([z is None for z in by_zone], dtype=bool))
+            reject("missing_zone", use_zone & pd.isna(by_zone))
             known = np.isin(by_zone.astype(str), np.array(zones, dtype=str))
             reject("unknown_zone", use_zone & ~known)
             out[f"{end}_zone"] = np.where(use_zone, by_zone, None)

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rhcsumo.demand.history import day_number
 from rhcsumo.demand.sources import counts
 from rhcsumo.demand.sources.counts import read_od_matrix, read_zone_hours
-from rhcsumo.demand.sources.schema import REQUEST_SCHEMA, day_number
+from rhcsumo.demand.sources.schema import REQUEST_SCHEMA
 from rhcsumo.errors import DemandSourceError
 
 ZONES = ("A", "B", "C")

@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rhcsumo.demand.history import day_number
 from rhcsumo.demand.sources.counts import read_zone_hours
 from rhcsumo.demand.sources.placement import check_covered
-from rhcsumo.demand.sources.schema import day_number
 from rhcsumo.demand.sources.tables import match_zones, parse_times
 from rhcsumo.demand.sources.trips import read_trip_records
 from rhcsumo.errors import DemandSourceError

@@ -9,7 +9,7 @@ import pytest
 
 from rhcsumo.config.loading import load_history_scenario
 from rhcsumo.demand.learning import learn_demand
-from rhcsumo.errors import DemandSourceError
+from rhcsumo.errors import ConfigError
 from rhcsumo.network.regions import PolygonPartition
 from tests.conftest import ROOT, write_scenario
 
@@ -90,7 +90,7 @@ def test_days_excluded_held_out_and_refused(tmp_path):
     held = learn_demand(_scenario(tmp_path, path), progress=False, held_out="2024-01-09")
     assert held.model.days["weekday"] == ["2024-01-08", "2024-01-10"]
     scenario = _scenario(tmp_path, path, "  exclude_dates: [2024-02-01]")
-    with pytest.raises(DemandSourceError, match=r"2024-02-01 is not a day of history.source"):
+    with pytest.raises(ConfigError, match=r"2024-02-01 is not a day of history.source"):
         learn_demand(scenario, progress=False)
     scenario = _scenario(tmp_path, path, "  exclude_dates: [2024-01-13]")
     assert learn_demand(scenario, progress=False).model.days["weekend"] == []

@@ -7,8 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rhcsumo.demand.history import day_number
 from rhcsumo.demand.sources.placement import ZoneEdges, counts_line, place_requests
-from rhcsumo.demand.sources.schema import DemandRecords, SourceReport, day_number, frame
+from rhcsumo.demand.sources.schema import DemandRecords, SourceReport, frame
 from rhcsumo.network.regions import PolygonPartition
 from tests.conftest import ROOT
 

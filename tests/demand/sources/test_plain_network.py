@@ -29,7 +29,7 @@ PERSONS = """<routes>
 """
 
 
-def _scenario(tmp_path, extra: str = "", source: str | None = None, regions: str = "[2, 2]"):
+def _scenario(tmp_path, extra: str = "", source: str | None = None, regions: str | None = "[2, 2]"):
     routes = tmp_path / "persons.rou.xml"
     routes.write_text(PERSONS)
     source = source or f"{{format: sumo-routes, path: {routes}, date: 2024-01-09}}"
@@ -37,7 +37,7 @@ def _scenario(tmp_path, extra: str = "", source: str | None = None, regions: str
 name: plain
 simulation: {{end_s: 900, seed: 5}}
 network: {{path: {GRID_NET}}}
-regions: {{grid: {regions}}}
+regions: {f"{{grid: {regions}}}" if regions else f"{{zones: {ZONES}, zone_id_field: zone_id}}"}
 fleet: {{size: 4}}
 demand: {{kind: records, date: 2024-01-09, source: {source}}}
 dispatchers: [{{kind: nearest}}{extra}]
@@ -69,6 +69,7 @@ def test_persons_on_a_grid_without_projection(tmp_path):
             "[2, 2]",
             "format trip-records places requests by lon/lat or zone",
         ),
+        ("", None, None, "regions.zones is in lon/lat"),
     ],
 )
 def test_what_needs_lonlat_is_refused(tmp_path, extra, source, regions, message):

@@ -15,13 +15,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from rhcsumo.demand.history import day_number
 from rhcsumo.demand.sources import sumo_routes
-from rhcsumo.demand.sources.schema import (
-    REQUEST_SCHEMA,
-    SAMPLES_PER_REASON,
-    DemandRecords,
-    day_number,
-)
+from rhcsumo.demand.sources.schema import REQUEST_SCHEMA, SAMPLES_PER_REASON, DemandRecords
 from rhcsumo.demand.sources.sumo_routes import parse_time, read_sumo_routes
 from rhcsumo.errors import DemandSourceError
 

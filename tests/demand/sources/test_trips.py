@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rhcsumo.demand.sources.schema import REQUEST_SCHEMA, day_number
+from rhcsumo.demand.history import day_number
+from rhcsumo.demand.sources.schema import REQUEST_SCHEMA
 from rhcsumo.demand.sources.trips import read_trip_records
 from rhcsumo.errors import DemandSourceError
 
