@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from rhcsumo.cli_plant import PLANT_HANDLERS, add_plant_commands
 from rhcsumo.errors import RhcsumoError
 
 if TYPE_CHECKING:
@@ -144,30 +145,8 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SECONDS",
         help="stop the solver after this",
     )
-    build = commands.add_parser(
-        "build-network",
-        help="turn an OpenStreetMap extract into a SUMO network that taxis can use everywhere",
-    )
-    build.add_argument("osm_file", metavar="OSM_FILE", help="OpenStreetMap extract (.osm)")
-    build.add_argument(
-        "--out", required=True, metavar="DIR", help="folder for NAME.net.xml.gz and the report"
-    )
-    build.add_argument("--name", default=None, help="network name (default: the OSM file's stem)")
+    add_plant_commands(commands)
     return parser
-
-
-def _cmd_build_network(args: argparse.Namespace) -> int:
-    from rhcsumo.files import output_folder
-    from rhcsumo.network.osm import REPORT_FILE, build_network
-
-    output_folder(Path(args.out), "--out")
-    report = build_network(args.osm_file, args.out, name=args.name)
-    for line in report.lines():
-        print(line)
-    size_mb = Path(report.network_path).stat().st_size / 1e6
-    print(f"network: {report.network_path} ({size_mb:.1f} MB)")
-    print(f"report: {Path(args.out) / REPORT_FILE}")
-    return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -405,7 +384,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "report": _cmd_report,
         "replay": _cmd_replay,
         "solve": _cmd_solve,
-        "build-network": _cmd_build_network,
+        **PLANT_HANDLERS,
     }
     from rhcsumo.experiment.batch import BatchInterrupted
     from rhcsumo.experiment.executors import interrupt_handlers

@@ -20,8 +20,8 @@ def validate_command(args: argparse.Namespace) -> int:
     from rhcsumo.config.limits import road_estimates, summary
     from rhcsumo.config.loading import load_scenario
     from rhcsumo.experiment.batch import network_file_for
-    from rhcsumo.experiment.inputs import runnable_dispatchers
     from rhcsumo.experiment.preflight import check_scenario
+    from rhcsumo.experiment.trace_extras import runnable_dispatchers
     from rhcsumo.files import cache_folder, output_folder
 
     kind = _file_kind(Path(args.scenario))

@@ -24,6 +24,7 @@ RANK = {
     "experiment": 8,
     "replay": 8,  # the trace replay: a second plant beside experiment (SUMO runs)
     "cli": 9,
+    "cli_plant": 8.5,  # the plant's commands (build-network, calibrate), which cli imports
     "validate": 9,  # the validate command (cli imports it in its handler)
     "__main__": 10,
 }

@@ -58,6 +58,26 @@ class CruiseDispatcherConfig(_Strict):
     hail_radius_m: float = Field(200.0, gt=0, le=100_000)
 
 
+class TraceCruiseDispatcherConfig(_Strict):
+    """``trace-cruise``: street hails, no central dispatch, vacant taxis that move as the traced
+    cabs moved when vacant. From the traces' vacant records (days of the run's day type, without
+    its own date under ``history.model: leave-day-out``) it learns where a vacant cab was
+    ``move_horizon_s`` later, per local hour and origin cell of ``cell_m`` (the region, then the
+    hour, where a cell has fewer than ``min_samples``). Every matching period each vacant taxi
+    not under way draws one: shorter than ``dwell_m``, it stays parked for ``move_horizon_s``;
+    else it drives to the taxi-usable edge nearest its position plus the displacement and draws
+    again when it gets there. Hails as ``cruise``, within ``hail_radius_m``, also of taxis under
+    way. It needs the traces (``demand.kind: trace``)."""
+
+    kind: Literal["trace-cruise"]
+    name: str | None = Field(None, pattern=_NAME, max_length=100)
+    hail_radius_m: float = Field(200.0, gt=0, le=100_000)
+    move_horizon_s: float = Field(180.0, gt=0, le=3600)
+    cell_m: float = Field(400.0, gt=0, le=100_000)
+    min_samples: int = Field(30, ge=1, le=1_000_000)
+    dwell_m: float = Field(50.0, ge=0, le=100_000)
+
+
 class SumoGreedyDispatcherConfig(_Strict):
     """SUMO's own ``device.taxi`` dispatch, measured in the same harness."""
 
@@ -70,6 +90,8 @@ class SumoGreedyDispatcherConfig(_Strict):
 RHC_KINDS = ("rhc", "rhc-no-realtime", "rhc-oracle", "rhc-robust")
 # the dispatchers that plan every t2 on the forecast (t2 must divide its slot t1)
 PLANNING_KINDS = (*RHC_KINDS, "mcf")
+# the dispatchers that send idle taxis anywhere (SUMO's meso model cannot)
+REPOSITIONING_KINDS = (*PLANNING_KINDS, "trace-cruise")
 
 
 class RhcDispatcherConfig(_Strict):
@@ -215,6 +237,7 @@ AnyDispatcherConfig = (
     NearestDispatcherConfig
     | CruiseDispatcherConfig
     | SumoGreedyDispatcherConfig
+    | TraceCruiseDispatcherConfig
     | RhcDispatcherConfig
     | McfDispatcherConfig
     | HistoricalDispatcherConfig

@@ -16,6 +16,7 @@ from pydantic import (
 from rhcsumo.config.base import _Strict
 from rhcsumo.config.dispatchers import (
     PLANNING_KINDS,
+    REPOSITIONING_KINDS,
     DispatcherConfig,
     check_unique_labels,
     dispatcher_label,
@@ -32,6 +33,7 @@ from rhcsumo.config.sections import (
     RegionsConfig,
     ReplicationsConfig,
     SimulationConfig,
+    VehicleTypesConfig,
     _unset,
 )
 from rhcsumo.errors import ConfigError
@@ -98,8 +100,20 @@ class Scenario(HistoryScenario):
     fleet: FleetConfig
     demand: DemandConfig
     background: BackgroundConfig = Field(default_factory=BackgroundConfig)
+    vehicle_types: VehicleTypesConfig = Field(
+        default_factory=VehicleTypesConfig, exclude_if=lambda v: v == VehicleTypesConfig()
+    )
     dispatchers: list[DispatcherConfig] = Field(min_length=1)
     replications: ReplicationsConfig | None = Field(None, exclude_if=_unset)
+
+    @model_validator(mode="after")
+    def _traced_background(self) -> Scenario:
+        if self.background.routes == "traced" and self.demand.kind != "trace":
+            raise ValueError(
+                "background.routes traced weighs the cars by where the traced cabs drove and "
+                f"needs demand.kind 'trace' (got {self.demand.kind!r}); use routes: uniform"
+            )
+        return self
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -114,9 +128,10 @@ class Scenario(HistoryScenario):
                 f"fleet.per_region has {len(self.fleet.per_region)} values but there are "
                 f"{n} regions"
             )
-        if any(d.kind == "historical" for d in self.dispatchers) and self.demand.kind != "trace":
-            raise ValueError("the historical dispatcher needs demand.kind 'trace'")
-        moving = [dispatcher_label(d) for d in self.dispatchers if d.kind in PLANNING_KINDS]
+        for kind in ("historical", "trace-cruise"):
+            if any(d.kind == kind for d in self.dispatchers) and self.demand.kind != "trace":
+                raise ValueError(f"the {kind} dispatcher needs demand.kind 'trace'")
+        moving = [dispatcher_label(d) for d in self.dispatchers if d.kind in REPOSITIONING_KINDS]
         if self.simulation.model == "meso" and moving:
             raise ValueError(
                 f"simulation.model meso cannot reposition idle taxis (SUMO 1.28 has no "

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import (
     Field,
@@ -83,10 +83,18 @@ class GridGeneratorConfig(_Strict):
 
 
 class NetworkConfig(_Strict):
-    """Either an existing ``.net.xml[.gz]`` file or a generator spec (exactly one)."""
+    """Either an existing ``.net.xml[.gz]`` file or a generator spec (exactly one).
+
+    The plant's corrections (docs/calibration.md) are applied to it before a run, into the
+    cache, with the same edges, junctions and lights: ``speed_limits: us-ca`` gives the roads
+    that OpenStreetMap has no ``maxspeed`` for California's 25 mph (motorways 65 mph) instead of
+    SUMO's 50-100 km/h, and ``all_way_stops: minor`` makes the unsignalled crossings of minor
+    streets all-way stops. Unset (or ``none``): the file as it is."""
 
     path: ScenarioPath | None = None
     generator: GridGeneratorConfig | None = None
+    speed_limits: Literal["none", "us-ca"] | None = Field(None, exclude_if=lambda v: v is None)
+    all_way_stops: Literal["none", "minor"] | None = Field(None, exclude_if=lambda v: v is None)
 
     @model_validator(mode="after")
     def _exactly_one(self) -> NetworkConfig:
@@ -261,7 +269,8 @@ class FleetConfig(_Strict):
 class BackgroundConfig(_Strict):
     """Ordinary cars for congestion (SUMO's randomTrips): ``vehicles_per_hour`` at a profile
     weight of 1, times the hourly ``profile`` (24 weights from local midnight; default a generic
-    weekday shape) and ``scale``. Scale 0 (the default) disables it."""
+    weekday shape) and ``scale``. Scale 0 (the default) disables it. ``routes: traced`` starts
+    and ends them where the traced cabs drove (docs/calibration.md) instead of uniformly."""
 
     scale: float = Field(0.0, ge=0, le=100)
     vehicles_per_hour: float = Field(2000.0, ge=0, le=1_000_000)
@@ -269,6 +278,51 @@ class BackgroundConfig(_Strict):
         None, min_length=24, max_length=24
     )
     min_distance_m: float = Field(300.0, ge=0, le=100_000)
+    # where the cars start and end: uniform over the edges (randomTrips' default, when unset),
+    # or ``traced``: weighted by where the traced cabs were in the window's hours on other
+    # weekdays (rhcsumo.demand.background_weights); needs trace demand
+    routes: Literal["uniform", "traced"] | None = Field(None, exclude_if=_unset)
+
+
+class VehicleTypeConfig(_Strict):
+    """SUMO vType attributes of one kind of vehicle; a key left out keeps SUMO's default
+    (speedFactor 1 with speedDev 0.1 for cars, sigma 0.5, tau 1 s, accel 2.6, decel 4.5 m/s2).
+
+    ``speed_factor`` is the mean of the vehicles' factors on the lanes' speed limits,
+    ``speed_dev`` their spread (SUMO's ``speedFactor`` and ``speedDev``)."""
+
+    speed_factor: float | None = Field(None, gt=0, le=3)
+    speed_dev: float | None = Field(None, ge=0, le=1)
+    sigma: float | None = Field(None, ge=0, le=1)
+    tau: float | None = Field(None, gt=0, le=10)
+    accel: float | None = Field(None, gt=0, le=20)
+    decel: float | None = Field(None, gt=0, le=20)
+
+    # scenario key -> SUMO vType attribute
+    SUMO_ATTRIBUTES: ClassVar[dict[str, str]] = {
+        "speed_factor": "speedFactor",
+        "speed_dev": "speedDev",
+        "sigma": "sigma",
+        "tau": "tau",
+        "accel": "accel",
+        "decel": "decel",
+    }
+
+    def sumo_attributes(self) -> dict[str, str]:
+        """The attributes to write into the vType, as SUMO spells them (only those set)."""
+        return {
+            sumo: f"{getattr(self, key):g}"
+            for key, sumo in self.SUMO_ATTRIBUTES.items()
+            if getattr(self, key) is not None
+        }
+
+
+class VehicleTypesConfig(_Strict):
+    """The plant's drivers: the taxis' and the background cars' vType attributes
+    (docs/calibration.md); by default SUMO's own."""
+
+    taxi: VehicleTypeConfig = Field(default_factory=VehicleTypeConfig)
+    background: VehicleTypeConfig = Field(default_factory=VehicleTypeConfig)
 
 
 class DispatchConfig(_Strict):

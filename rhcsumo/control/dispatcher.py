@@ -23,7 +23,10 @@ contributes ``sumo_options()`` (SUMO command-line options, e.g. SUMO's own dispa
 ``tables()`` (name -> DataFrame, each written as ``NAME.parquet`` in the run folder) and
 ``summary()`` (entries added to ``summary.json``). Its ``idle_algorithm`` attribute is what
 SUMO does with a vacant taxi that has no order: ``"stop"`` (park where it is; the default) or
-``"randomCircling"`` (keep driving at random, as ``cruise`` does).
+``"randomCircling"`` (keep driving at random, as ``cruise`` does). A dispatcher with
+``plan_every_match = True`` is asked to ``plan`` on every matching tick, not only on dispatch
+ticks; one with ``intercept_repositioning = True`` lets its taxis under way be matched, as
+``dispatch.intercept_repositioning`` does for every dispatcher (``trace-cruise`` sets both).
 
 A dispatcher is built once per run from a :class:`DispatchContext`. The easiest way to write
 one is to subclass :class:`BaseDispatcher` and override ``plan`` and/or ``match``; any class
@@ -77,7 +80,8 @@ class DispatchContext:
     ``region_edges[j]`` holds the indices (into ``edge_ids``) of the taxi-usable edges of region
     ``j``; ``partition.region_of(xy)`` maps network x-y points to regions (-1 outside).
     ``forecast`` is the demand the controller may know (:class:`rhcsumo.demand.forecast.Forecast`,
-    for RHC dispatchers; None otherwise) and ``true_C`` the day's true mobility (``rhc-oracle``).
+    for RHC dispatchers; None otherwise), ``true_C`` the day's true mobility (``rhc-oracle``)
+    and ``vacant_motion`` the traced cabs' vacant movement (``trace-cruise``).
     """
 
     label: str
@@ -94,6 +98,7 @@ class DispatchContext:
     start_edges: tuple[str, ...]
     forecast: Any = None
     true_C: np.ndarray | None = None
+    vacant_motion: Any = None  # demand.vacant_motion.VacantMotion, for trace-cruise
     options: Mapping[str, Any] = field(default_factory=dict)
 
     @property
@@ -169,6 +174,8 @@ class BaseDispatcher:
     you need; ``self.context`` holds the :class:`DispatchContext`."""
 
     idle_algorithm = "stop"
+    plan_every_match = False  # True: plan on every matching tick, not only every t2
+    intercept_repositioning = False  # True: taxis under way may be matched
 
     def __init__(self, context: DispatchContext) -> None:
         self.context = context

@@ -6,8 +6,8 @@ What the loop promises every dispatcher:
 
 - **Orders are followed.** A taxi sent to a station is not offered to ``match`` until it gets
   there (the paper's assumption that vacant taxis follow the dispatch solution), unless
-  ``intercept_repositioning``; either way every order's outcome is recorded
-  (:mod:`rhcsumo.output.repositions`).
+  ``intercept_repositioning`` (the run's, or the dispatcher's own attribute); either way
+  every order's outcome is recorded (:mod:`rhcsumo.output.repositions`).
 - **Nobody waits longer than ``max_wait_s`` for a pickup.** A request still not picked up
   after that is abandoned, assigned or not; an assigned taxi is released (SUMO puts it back in
   the idle fleet where it is), and the two cases are counted apart.
@@ -78,7 +78,11 @@ class Controller:
         self.sim = sim
         self.recorder = recorder
         self.schedule = schedule
-        self.intercept_repositioning = intercept_repositioning
+        # a dispatcher may let its own taxis under way be matched (trace-cruise's hails)
+        self.intercept_repositioning = intercept_repositioning or bool(
+            getattr(dispatcher, "intercept_repositioning", False)
+        )
+        self.plan_every_match = bool(getattr(dispatcher, "plan_every_match", False))
         self.edge_xy = edge_xy or {}
         self.demand = (
             ForecastDemand(forecast, clock.dispatch_period_s) if forecast is not None else None
@@ -170,11 +174,13 @@ class Controller:
         return open_requests
 
     def _dispatch(self, now: float, fleet: FleetSnapshot, plan: bool) -> None:
-        """A matching tick: plan first if it is also a dispatch tick, then match, then act."""
+        """A matching tick: plan first if it is also a dispatch tick (or the dispatcher plans on
+        every matching tick), then match, then act; the plan is measured on dispatch ticks."""
         open_requests = self._open_requests(now)
         if plan:
             self._plan_s = now
-        repositions = self.dispatcher.plan(now, fleet, open_requests) if plan else []
+        planning = plan or self.plan_every_match
+        repositions = self.dispatcher.plan(now, fleet, open_requests) if planning else []
         moved = {order.taxi for order in repositions}
         # taxis under way to a station are not offered, unless interception is allowed
         excluded = moved if self.intercept_repositioning else moved | self.repositions.under_way()

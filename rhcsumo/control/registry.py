@@ -25,6 +25,7 @@ _RHC = "rhcsumo.control.rhc.dispatcher:RhcDispatcher"
 BUILTIN: dict[str, str] = {
     "nearest": "rhcsumo.control.baselines:NearestVacantDispatcher",
     "cruise": "rhcsumo.control.baselines:CruiseDispatcher",
+    "trace-cruise": "rhcsumo.control.trace_cruise:TraceCruiseDispatcher",
     "sumo-greedy": "rhcsumo.control.baselines:SumoGreedyDispatcher",
     "rhc": _RHC,
     "rhc-no-realtime": _RHC,
@@ -58,6 +59,7 @@ def dispatch_context(cfg: AnyDispatcherConfig, scenario: Scenario, inputs: Any) 
         start_edges=tuple(inputs.start_edges),
         forecast=inputs.forecast,
         true_C=inputs.true_C,
+        vacant_motion=getattr(inputs, "vacant_motion", {}).get(dispatcher_label(cfg)),
         options=dict(getattr(cfg, "options", {}) or {}),
     )
 

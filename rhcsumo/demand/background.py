@@ -22,10 +22,13 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
+from rhcsumo.demand.background_weights import write_weight_files
 from rhcsumo.errors import ConfigError, NetworkError, SimulationError
 from rhcsumo.files import atomic_write_bytes
+from rhcsumo.sim.files import vtype_xml
 from rhcsumo.sim.sumo_home import ensure_sumo_home
 
 log = logging.getLogger(__name__)
@@ -134,13 +137,16 @@ def background_command(
     threads: int = 1,
     random_trips: Path | None = None,
     python: str = sys.executable,
+    weights_prefix: Path | None = None,
 ) -> list[str]:
     """One randomTrips call: trips into ``trips_file``, duarouter's routes into ``out_file``.
 
     ``rate_veh_per_h`` is one rate for the whole of ``[begin_s, end_s)`` or several, which
     randomTrips applies to equal consecutive intervals of it. Departures are equidistant in each
-    interval (period 3600 / rate, the first at the interval's start). Pure apart from locating
-    SUMO's tools folder when ``random_trips`` is not given.
+    interval (period 3600 / rate, the first at the interval's start). With ``weights_prefix``
+    the sources and destinations are drawn by the weights of its ``.src.xml`` and ``.dst.xml``
+    files (randomTrips' ``--weights-prefix``) instead of uniformly with the fringe factor. Pure
+    apart from locating SUMO's tools folder when ``random_trips`` is not given.
     """
     rates = [rate_veh_per_h] if isinstance(rate_veh_per_h, int | float) else rate_veh_per_h
     if random_trips is None:
@@ -178,6 +184,8 @@ def background_command(
     ]
     if threads > 1:
         command += ["--threads", str(threads)]  # duarouter's --routing-threads
+    if weights_prefix is not None:
+        command += ["--weights-prefix", str(weights_prefix)]
     return command
 
 
@@ -220,11 +228,14 @@ def _read_routes(path: Path) -> list[tuple[str, float, str]]:
     return out
 
 
-def _routes_xml(vehicles: list[tuple[float, str]]) -> bytes:
+def _routes_xml(
+    vehicles: list[tuple[float, str]], vtype_attributes: dict[str, str] | None = None
+) -> bytes:
     width = max(4, len(str(len(vehicles))))
     lines = [
         "<routes>",
-        f'    <vType id="{BACKGROUND_TYPE}" vClass="passenger" color="0.6,0.6,0.6"/>',
+        f'    <vType id="{BACKGROUND_TYPE}" vClass="passenger" color="0.6,0.6,0.6"'
+        f"{vtype_xml(vtype_attributes)}/>",
     ]
     for i, (depart, edges) in enumerate(vehicles, start=1):
         # Insert on the lane that suits the route, at the highest safe speed, so insertion
@@ -248,6 +259,8 @@ def write_background_routes(
     scale: float,
     seed: int,
     min_distance_m: float = 300.0,
+    vtype_attributes: dict[str, str] | None = None,
+    weights: tuple[list[str], Any] | None = None,
 ) -> BackgroundRoutes | None:
     """Write ``out_dir/background.rou.xml``: background cars departing in ``[begin_s, end_s)``.
 
@@ -264,6 +277,9 @@ def write_background_routes(
     piece of an hour gets its share of the hourly rate within one vehicle. Cutting an hour into
     shorter equal intervals instead would round up once per interval. The price is routing the
     trips of the partial first and last hours that fall outside the window.
+
+    ``weights`` (edge ids and a weight each, :mod:`rhcsumo.demand.background_weights`) draws
+    the trips' sources and destinations by weight instead of uniformly.
     """
     started = time.perf_counter()
     pieces = departures_per_hour(begin_s, end_s, vehicles_per_hour, profile, scale)
@@ -290,6 +306,10 @@ def write_background_routes(
     with tempfile.TemporaryDirectory(prefix=".background-", dir=out_dir) as tmp:
         trips_file = Path(tmp) / "trips.xml"
         routed_file = Path(tmp) / "routes.rou.xml"
+        prefix = None
+        if weights is not None:
+            prefix = Path(tmp) / "weights"
+            write_weight_files(prefix, *weights)
         command = background_command(
             net_file,
             routed_file,
@@ -301,6 +321,7 @@ def write_background_routes(
             min_distance_m=min_distance_m,
             threads=min(_MAX_THREADS, os.cpu_count() or 1),
             random_trips=random_trips,
+            weights_prefix=prefix,
         )
         result = subprocess.run(command, cwd=tmp, capture_output=True, text=True, check=False)
         if result.returncode != 0:
@@ -326,7 +347,7 @@ def write_background_routes(
     per_hour = [0] * len(pieces)
     for depart, _ in kept:
         per_hour[min(len(pieces) - 1, int((depart - span_begin_s) // HOUR_S))] += 1
-    atomic_write_bytes(path, _routes_xml(kept))
+    atomic_write_bytes(path, _routes_xml(kept, vtype_attributes))
     elapsed = time.perf_counter() - started
     log.info(
         "background traffic: %d vehicles (%.0f expected, %d unroutable dropped) in %s, %.1f s",

@@ -53,6 +53,11 @@ def manhattan_km(dlat: np.ndarray, dlon: np.ndarray) -> np.ndarray:
     return np.abs(dlat) * KM_PER_DEG_LAT + np.abs(dlon) * KM_PER_DEG_LON
 
 
+def straight_km(dlat: np.ndarray, dlon: np.ndarray) -> np.ndarray:
+    """The straight line of coordinate differences in km (a GPS path is a sum of these)."""
+    return np.hypot(np.asarray(dlat) * KM_PER_DEG_LAT, np.asarray(dlon) * KM_PER_DEG_LON)
+
+
 # ----------------------------------------------------------------------------- local time
 
 
@@ -115,14 +120,18 @@ def _pairs(records: pd.DataFrame, gap_s: float) -> dict[str, np.ndarray]:
     counted = (taxi[1:] == taxi[:-1]) & (dt <= gap_s)
     km = manhattan_km(np.diff(lat), np.diff(lon))
     state = records["occupied"].to_numpy()[:-1]
-    return {"state": state, "dt": dt, "km": km, "counted": counted}
+    straight = straight_km(np.diff(lat), np.diff(lon))
+    return {"state": state, "dt": dt, "km": km, "straight_km": straight, "counted": counted}
 
 
-def pair_km_per_record(records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S) -> np.ndarray:
-    """Driven km from each record to the next of the same taxi (0 over gaps and at the end)."""
+def pair_km_per_record(
+    records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S, measure: str = "km"
+) -> np.ndarray:
+    """Driven km from each record to the next of the same taxi (0 over gaps and at the end):
+    Manhattan (``measure="km"``, the paper's) or the straight line (``"straight_km"``)."""
     pairs = _pairs(records, gap_s)
     out = np.zeros(len(records))
-    out[:-1] = np.where(pairs["counted"], pairs["km"], 0.0)
+    out[:-1] = np.where(pairs["counted"], pairs[measure], 0.0)
     return out
 
 
@@ -145,9 +154,10 @@ def trips(records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S) -> pd.DataFrame:
     """Each pickup with the drop-off that follows it (same taxi), with duration and distance.
 
     ``distance_km`` sums the driven pairs from the pickup record to the drop-off record (gaps
-    longer than ``gap_s`` excluded); ``max_gap_s`` is the longest time between two records of
-    the trip, so trips spanning an outage can be told apart. A pickup with no drop-off before the
-    taxi's last record is not a trip.
+    longer than ``gap_s`` excluded), in the paper's Manhattan distance; ``path_km`` the same
+    pairs along the straight lines between the GPS samples (the traced path); ``max_gap_s`` is
+    the longest time between two records of the trip, so trips spanning an outage can be told
+    apart. A pickup with no drop-off before the taxi's last record is not a trip.
     """
     ev = events(records)
     taxi = ev["taxi"].cat.codes.to_numpy()
@@ -156,6 +166,7 @@ def trips(records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S) -> pd.DataFrame:
     p = np.flatnonzero(is_pickup[:-1] & (taxi[1:] == taxi[:-1]))
     q = p + 1
     km = np.concatenate([[0.0], np.cumsum(pair_km_per_record(records, gap_s))])
+    path = np.concatenate([[0.0], np.cumsum(pair_km_per_record(records, gap_s, "straight_km"))])
     time = records["time"].to_numpy()
     rp, rq = ev["record"].to_numpy()[p], ev["record"].to_numpy()[q]
     # gaps[i] = time[i+1] - time[i]; the trip's gaps are gaps[rp:rq] (rq > rp, and trips of a
@@ -174,6 +185,7 @@ def trips(records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S) -> pd.DataFrame:
             "dropoff_lon": ev["lon"].to_numpy()[q],
             "duration_s": ev["time"].to_numpy()[q] - ev["time"].to_numpy()[p],
             "distance_km": km[rq] - km[rp],
+            "path_km": path[rq] - path[rp],
             "max_gap_s": max_gap,
         }
     )

@@ -176,6 +176,11 @@ def trace_requests(
         extra={
             "trace_taxi": window["taxi"].astype(str).to_numpy()[keep],
             "dropoff_outside": ~dest_inside[keep],
+            # the traced twin of each request, for the plant check (rhcsumo.output.plant)
+            "trace_ride_s": (window["dropoff_time"] - window["pickup_time"]).to_numpy(float)[keep],
+            "trace_path_km": window["path_km"].to_numpy(float)[keep]
+            if "path_km" in window
+            else np.full(int(keep.sum()), np.nan),
         },
     )
     counts["requests"] = len(frame)

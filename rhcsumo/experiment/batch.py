@@ -19,7 +19,7 @@ from rhcsumo.config.dispatchers import dispatcher_label
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.errors import RhcsumoError
 from rhcsumo.experiment.executors import LocalExecutor, Task
-from rhcsumo.experiment.inputs import runnable_dispatchers
+from rhcsumo.experiment.trace_extras import runnable_dispatchers
 from rhcsumo.network.road import generate_grid
 from rhcsumo.report.comparison import write_comparison
 

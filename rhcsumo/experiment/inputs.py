@@ -56,38 +56,11 @@ class RunInputs:
     region_edges: list[np.ndarray] = field(default_factory=list)
     trace_fleet: Any = None  # demand.fleet.TraceFleet: the fleet follows the traces
     samples: dict[str, list[str]] = field(default_factory=dict)  # of counts, a source's rows
-
-
-NEEDS_TRACES = ("historical", "rhc-oracle")
-
-
-def traces_missing(scenario: Scenario) -> str | None:
-    """Why the scenario's traces cannot be read (missing folder, no trace file), or None when
-    they are there or the scenario does not replay them."""
-    if scenario.demand.kind != "trace":
-        return None
-    from rhcsumo.demand.traces import find_trace_files
-
-    try:
-        find_trace_files(scenario.history.traces, scenario.history.taxis)
-    except TracesMissingError as exc:
-        return str(exc)
-    return None
-
-
-def runnable_dispatchers(scenario: Scenario) -> tuple[Scenario, dict[str, str]]:
-    """The scenario less the dispatchers that cannot run without the traces when they are
-    missing (``historical``, ``rhc-oracle``), and why each was left out."""
-    missing = traces_missing(scenario)
-    if missing is None:
-        return scenario, {}
-    skipped = {
-        dispatcher_label(d): f"{d.kind} needs the traces: {missing}"
-        for d in scenario.dispatchers
-        if d.kind in NEEDS_TRACES
-    }
-    kept = [d for d in scenario.dispatchers if dispatcher_label(d) not in skipped]
-    return scenario.model_copy(update={"dispatchers": kept}), skipped
+    # from the traces (experiment/trace_extras.py): trace-cruise's vacant motion by name, the
+    # cabs' output.plant.MovingSpeed, (edge ids, weights) of background.routes traced
+    vacant_motion: dict[str, Any] = field(default_factory=dict)
+    traced_moving: Any = None
+    background_weights: tuple[list[str], np.ndarray] | None = None
 
 
 def for_dispatcher(scenario: Scenario, label: str) -> Scenario:
@@ -303,6 +276,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         trace_requests,
     )
     from rhcsumo.demand.traces import load_traces
+    from rhcsumo.experiment.trace_extras import trace_extras
     from rhcsumo.network.geo import GeoNetwork, XYRegions
 
     demand, cfg, sim = scenario.demand, scenario.history, scenario.simulation
@@ -403,6 +377,7 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
     requests = requests[~outside].reset_index(drop=True)
     requests["request_id"] = [f"r{i:06d}" for i in range(len(requests))]
     partition = XYRegions(geo, lonlat)
+    extras = trace_extras(scenario, traces, geo, partition)
     region_edges = [np.flatnonzero(edge_region == j) for j in range(lonlat.n)]
     _warn_empty(region_edges)
     if traces is None or scenario.fleet.placement != "trace":
@@ -411,9 +386,8 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         inputs = _with_placed_fleet(
             scenario, network, partition, region_edges, requests, source, counts
         )
-        return dataclasses.replace(
-            inputs, forecast=forecast, true_C=true_C, region_edges=region_edges, samples=samples
-        )
+        extra = {"forecast": forecast, "true_C": true_C, "samples": samples, **extras}
+        return dataclasses.replace(inputs, **extra, region_edges=region_edges)
     fleet = trace_fleet(
         traces.records,
         geo,
@@ -445,4 +419,5 @@ def _geo_inputs(scenario: Scenario, network: RoadNetwork) -> RunInputs:
         region_edges=region_edges,
         trace_fleet=fleet,
         samples=samples,
+        **extras,
     )

@@ -23,7 +23,8 @@ from rhcsumo.config.scenario import Scenario
 from rhcsumo.control.registry import make_dispatcher
 from rhcsumo.errors import ConfigError, RhcsumoError
 from rhcsumo.experiment.batch import network_file_for
-from rhcsumo.experiment.inputs import RunInputs, prepare_inputs, runnable_dispatchers
+from rhcsumo.experiment.inputs import RunInputs, prepare_inputs
+from rhcsumo.experiment.trace_extras import runnable_dispatchers
 from rhcsumo.sim.preflight import check_sumo_options
 
 

@@ -27,9 +27,9 @@ from rhcsumo.config.scenario import Scenario
 from rhcsumo.errors import RhcsumoError
 from rhcsumo.experiment.batch import BatchInterrupted, new_invocation_folder
 from rhcsumo.experiment.executors import LocalExecutor
-from rhcsumo.experiment.inputs import runnable_dispatchers
 from rhcsumo.experiment.sweep import SweepInterrupted, run_sweep
 from rhcsumo.experiment.sweep_spec import Run, expand
+from rhcsumo.experiment.trace_extras import runnable_dispatchers
 from rhcsumo.files import write_parquet
 from rhcsumo.report.intervals import SEEDLESS_KINDS
 from rhcsumo.report.replications import METRICS, write_replication_comparison

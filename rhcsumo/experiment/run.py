@@ -163,6 +163,7 @@ def _simulate(
 ) -> None:
     """Inputs, dispatcher, SUMO's files, then the loop."""
     scenario = for_dispatcher(scenario, dispatcher_label(cfg))
+    network_file = _plant_network(scenario, network_file, run_dir)
     inputs = prepare_inputs(scenario, network_file)
     run.inputs = inputs
     log.info(
@@ -186,8 +187,9 @@ def _simulate(
         fleet.pickup_duration_s,
         fleet.dropoff_duration_s,
         getattr(dispatcher, "idle_algorithm", "stop"),
+        scenario.vehicle_types.taxi.sumo_attributes(),
     )
-    background = _background_routes(scenario, network_file, run_dir)
+    background = _background_routes(scenario, network_file, run_dir, inputs.background_weights)
     summary["background_vehicles_planned"] = background.vehicles if background else 0
     summary["background_trips_dropped"] = background.dropped if background else 0
     run.command = sumo_command(
@@ -220,6 +222,18 @@ def _simulate(
             edge_xy=dict(zip(inputs.network.edge_ids, inputs.network.edge_mid_xy, strict=True)),
         )
         controller.run(progress)
+
+
+def _plant_network(scenario: Scenario, network_file: Path, run_dir: Path) -> Path:
+    """The network with the scenario's corrections (``network.speed_limits``,
+    ``network.all_way_stops``), cached beside the learned models."""
+    from rhcsumo.network.patched import patched_network
+
+    net = scenario.network
+    cache = scenario.history.cache_dir or run_dir
+    return patched_network(
+        network_file, net.speed_limits or "none", net.all_way_stops or "none", cache
+    )
 
 
 def _schedule(inputs: RunInputs, step_length_s: float) -> FleetSchedule | None:
@@ -282,6 +296,7 @@ def _results(run_dir: Path, run: _Run) -> dict[str, Any]:
             run.sim.teleports,
             run.recorder.orders_refused,
             "tripinfo" if "--mesosim" in (run.command or []) else "odometer",
+            (run.recorder.moving.speed, run.inputs.traced_moving),
         )
     )
     extra = getattr(dispatcher, "summary", None)
@@ -335,8 +350,11 @@ def _historical_run(scenario: Scenario, network_file: Path, run_dir: Path) -> di
     return {**window.summary, **{f"inputs_{k}": v for k, v in window.counts.items()}}
 
 
-def _background_routes(scenario: Scenario, network_file: Path, run_dir: Path) -> Any:
-    """The run's background cars (None when ``background.scale`` is 0), from the seed."""
+def _background_routes(
+    scenario: Scenario, network_file: Path, run_dir: Path, weights: Any = None
+) -> Any:
+    """The run's background cars (None when ``background.scale`` is 0), from the seed; with
+    ``weights`` (edge ids, weights) they start and end where the traced cabs drove."""
     from rhcsumo.demand.background import WEEKDAY_PROFILE, write_background_routes
 
     cfg, sim = scenario.background, scenario.simulation
@@ -350,6 +368,8 @@ def _background_routes(scenario: Scenario, network_file: Path, run_dir: Path) ->
         cfg.scale,
         sim.seed,
         cfg.min_distance_m,
+        scenario.vehicle_types.background.sumo_attributes(),
+        weights,
     )
     if routes is not None:
         log.info(

@@ -20,7 +20,7 @@ import tempfile
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,7 @@ from rhcsumo.errors import NetworkError, clip
 from rhcsumo.files import write_json
 from rhcsumo.network.graph import largest_strongly_connected
 from rhcsumo.network.road import MIN_EDGE_LENGTH_M
+from rhcsumo.network.speeds import SpeedPatch, net_edges, speed_patch, sumo_typemap, type_speeds
 from rhcsumo.sim.sumo_home import ensure_sumo_home, sumo_binary
 
 # Checked with SUMO 1.28 on ../shared/data/osm/sf-north.osm (see ../shared/data/README.md).
@@ -93,6 +94,9 @@ class BuildReport:
     osm_bounds: tuple[float, float, float, float] | None  # the extract's <bounds>, same order
     projection: str  # proj.4 string of the network's location element
     elapsed_s: float
+    speed_limits: str = "none"  # the table of rhcsumo.network.speeds applied in the last pass
+    speed_limited_edges: int = 0  # edges without an OSM maxspeed that got the table's speed
+    speed_limited_km: dict[str, float] = field(default_factory=dict)  # their km per type
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -110,16 +114,24 @@ class BuildReport:
             f"{self.dropped_edges:,} of {self.imported_edges:,} edges ({dropped_pct:.1f}%, "
             f"{self.dropped_km:.1f} of {self.imported_km:.1f} km) in {self.rounds} round(s)",
             f"lon/lat box: lon {lon0:.4f} to {lon1:.4f}, lat {lat0:.4f} to {lat1:.4f}",
+            f"speed limits where OSM has none: {self.speed_limits} "
+            f"({self.speed_limited_edges:,} edges, {sum(self.speed_limited_km.values()):.1f} km)",
             f"built in {self.elapsed_s:.1f} s",
         ]
 
 
 def build_network(
-    osm_path: str | os.PathLike[str], out_dir: str | os.PathLike[str], name: str | None = None
+    osm_path: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    name: str | None = None,
+    speed_limits: str = "none",
 ) -> BuildReport:
     """Build ``<out_dir>/<name>.net.xml.gz`` from an OSM extract and write the build report.
 
-    ``name`` defaults to the OSM file's name without ``.osm`` (and ``.gz``/``.bz2``/``.xml``).
+    ``speed_limits`` names a table of :mod:`rhcsumo.network.speeds` (``us-ca``): a last pass
+    gives the edges whose OSM way has no ``maxspeed`` the jurisdiction's legal default instead
+    of SUMO's type map speed; ``none`` (the default) keeps SUMO's. ``name`` defaults to the OSM
+    file's name without ``.osm`` (and ``.gz``/``.bz2``/``.xml``).
     Raises NetworkError for a missing or unreadable OSM file, a netconvert failure, an extract
     without a road a taxi can use, or a result that lost its geo reference.
     """
@@ -180,6 +192,18 @@ def build_network(
             net = _read_net(current, osm_path)
 
         _check_geo_reference(imported, net, osm_path)
+        patch = speed_patch(net_edges(net), type_speeds(sumo_typemap()), speed_limits)
+        if patch.edges:
+            patch_file = work / "speed-limits.edg.xml"
+            patch_file.write_text(patch.patch_xml(), encoding="utf-8")
+            result = work / "speeds.net.xml.gz"
+            argv = [netconvert, "--sumo-net-file", current.name, "--edge-files", patch_file.name]
+            argv += ["--output-file", result.name]
+            _run_netconvert(argv, work, osm_path)
+            commands.append(_display(argv, osm_path))
+            current = result
+            net = _read_net(current, osm_path)
+            _check_geo_reference(imported, net, osm_path)
         report = _report(
             osm_path=osm_path,
             target=target,
@@ -189,6 +213,7 @@ def build_network(
             imported=imported,
             net=net,
             elapsed_s=time.perf_counter() - start,
+            speed_limits=patch,
         )
         os.replace(current, target)
     write_json(out_dir / REPORT_FILE, report.to_dict())
@@ -387,6 +412,7 @@ def _report(
     imported: Any,
     net: Any,
     elapsed_s: float,
+    speed_limits: SpeedPatch,
 ) -> BuildReport:
     edges = net.getEdges(withInternal=False)
     taxi = [e for e in edges if _taxi_usable(e)]
@@ -414,4 +440,7 @@ def _report(
         osm_bounds=osm_bounds(osm_path),
         projection=net._location.get("projParameter", ""),
         elapsed_s=round(elapsed_s, 2),
+        speed_limits=speed_limits.table,
+        speed_limited_edges=len(speed_limits.edges),
+        speed_limited_km=speed_limits.km_by_type,
     )

@@ -32,6 +32,7 @@ from rhcsumo.output.metrics import (
     state_distance_km,
     tick_mismatch,
 )
+from rhcsumo.output.plant import TickMoving
 from rhcsumo.output.repositions import ORDER_COLUMNS
 from rhcsumo.output.tracking import RequestTracker
 from rhcsumo.sim.states import TaxiState
@@ -76,6 +77,7 @@ class Recorder:
         self.resource_rows: list[dict[str, float]] = []
         self.abandoned = 0
         self.orders_refused = 0
+        self.moving = TickMoving()  # the taxis' moving speeds, for the plant check
         self.wall_start = time.perf_counter()
 
     def state_changed(self, fleet: FleetSnapshot) -> bool:
@@ -149,6 +151,7 @@ class Recorder:
             self.tick_slot.append(slot)
             self.tick_vacant.append(np.asarray(vacant_by_region))
         state = fleet.state
+        self.moving.tick(now, state, fleet.odometer_m, TaxiState.VACANT, TaxiState.OCCUPIED)
         km = state_distance_km(self.distance_m)
         moving = state >= 0
         self.step_rows.append(

@@ -11,6 +11,7 @@ from typing import Any
 
 from rhcsumo.errors import RhcsumoError
 from rhcsumo.files import write_parquet
+from rhcsumo.output.plant import plant_summary, ride_table
 from rhcsumo.output.summary import summarize
 from rhcsumo.sim.files import parse_tripinfo
 
@@ -53,6 +54,7 @@ def write_tables(
     teleports: int,
     orders_refused: int,
     distances: str = "odometer",
+    moving: tuple[Any, Any] = (None, None),
 ) -> dict[str, Any]:
     """Write every recorded table as ``NAME.parquet`` and return the metrics computed from them
     and from SUMO's tripinfo in ``run_dir``.
@@ -61,7 +63,12 @@ def write_tables(
     1,174.8 m reported on a 724.8 m route in SUMO 1.28) takes each taxi's kilometres from
     tripinfo instead: occupied from the taxi device's ``occupiedDistance``, idle as the route
     length minus it; the split of idle into vacant and to-pickup, and the running totals of
-    ``steps``, are then not measured (NaN)."""
+    ``steps``, are then not measured (NaN).
+
+    ``moving`` is SUMO's and the traces' :class:`~rhcsumo.output.plant.MovingSpeed` of the run
+    (either None): with them and the requests' traced twins, the plant check
+    (:func:`~rhcsumo.output.plant.plant_summary`) is added to the metrics, and its rides are
+    written as ``plant_rides.parquet``."""
     try:
         tripinfo = parse_tripinfo(run_dir / "tripinfo.xml")
     except RhcsumoError as exc:
@@ -69,9 +76,15 @@ def write_tables(
         tripinfo = {"vehicles": {}, "rides": {}}
     if distances == "tripinfo":
         tables = {**tables, **_tripinfo_distances(tables, tripinfo)}
+    rides = ride_table(tables["requests"], tripinfo["rides"])
+    if not rides.empty:
+        tables = {**tables, "plant_rides": rides}
     for name, frame in tables.items():
         write_parquet(run_dir / f"{name}.parquet", frame)
-    return summarize(tables, tripinfo, n_taxis, teleports, orders_refused)
+    return {
+        **summarize(tables, tripinfo, n_taxis, teleports, orders_refused),
+        **plant_summary(rides, *moving),
+    }
 
 
 def _tripinfo_distances(tables: dict[str, Any], tripinfo: dict[str, Any]) -> dict[str, Any]:

@@ -276,7 +276,8 @@ def idle_km_per_hour(steps: pd.DataFrame) -> pd.Series:
 
 def plot_dispatch_figures(folder: Path, labels: list[str]) -> list[Path]:
     """``idle_per_hour.png`` and ``supply_demand_ratio.png`` beside the runs (simulated ones and
-    ``historical``), the paper's two comparison figures; runs without tables are left out."""
+    ``historical``), the paper's two comparison figures, ``in_service.png`` and, for runs with
+    traced rides, ``plant_rides.png``; runs without tables are left out."""
     idle: dict[str, pd.Series] = {}
     slots: dict[str, pd.DataFrame] = {}
     for label in labels:
@@ -293,11 +294,21 @@ def plot_dispatch_figures(folder: Path, labels: list[str]) -> list[Path]:
         for label in labels
         if (folder / label / "steps.parquet").is_file()
     }
+    rides = {
+        label: pd.read_parquet(folder / label / "plant_rides.parquet")
+        for label in labels
+        if (folder / label / "plant_rides.parquet").is_file()
+    }
     written = [
         plot_idle_per_hour(idle, folder / "idle_per_hour.png"),
         plot_supply_demand_ratio(slots, folder / "supply_demand_ratio.png"),
         plot_in_service(steps, folder / "in_service.png"),
     ]
+    if rides:  # the plant check: SUMO's ride time against the traced one, a panel per method
+        from rhcsumo.report.calibration import ride_time_figure
+
+        ride_time_figure(folder / "plant_rides.png", rides)
+        written.append(folder / "plant_rides.png")
     return [p for p in written if p is not None]
 
 

@@ -28,13 +28,15 @@ def write_fleet_routes(
     pickup_duration_s: float,
     dropoff_duration_s: float,
     idle_algorithm: str = "stop",
+    vtype_attributes: dict[str, str] | None = None,
 ) -> None:
     """Write the taxi vType and one vehicle per taxi, departing at ``depart_s`` (one time for all,
     or one per taxi) on its start edge, in order of departure as SUMO requires.
 
     Each taxi's route is its start edge only; with idle algorithm ``stop`` it parks there until it
     gets an order, with ``randomCircling`` it drives on at random while vacant (one of
-    ``IDLE_ALGORITHMS``; ValueError otherwise).
+    ``IDLE_ALGORITHMS``; ValueError otherwise). ``vtype_attributes`` are more attributes of
+    the taxis' vType, as SUMO spells them (``vehicle_types.taxi``).
     """
     if idle_algorithm not in IDLE_ALGORITHMS:
         raise ValueError(
@@ -43,7 +45,8 @@ def write_fleet_routes(
     departs = [depart_s] * len(taxi_ids) if isinstance(depart_s, float | int) else list(depart_s)
     lines = [
         "<routes>",
-        f'  <vType id="{TAXI_TYPE}" vClass="taxi" personCapacity="{person_capacity}">',
+        f'  <vType id="{TAXI_TYPE}" vClass="taxi" personCapacity="{person_capacity}"'
+        f"{vtype_xml(vtype_attributes)}>",
         '    <param key="has.taxi.device" value="true"/>',
         f'    <param key="device.taxi.idle-algorithm" value="{idle_algorithm}"/>',
         f'    <param key="device.taxi.pickUpDuration" value="{pickup_duration_s:g}"/>',
@@ -59,6 +62,11 @@ def write_fleet_routes(
         )
     lines.append("</routes>")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def vtype_xml(attributes: dict[str, str] | None) -> str:
+    """More attributes of a vType element, each with a leading space ('' for none)."""
+    return "".join(f" {key}={quoteattr(value)}" for key, value in (attributes or {}).items())
 
 
 # SUMO's warning when it teleports a stuck vehicle, e.g. "Teleporting vehicle 'taxi0011';
@@ -151,7 +159,9 @@ def parse_tripinfo(path: Path) -> dict[str, Any]:
     """Vehicles and persons from SUMO's tripinfo output (with write-unfinished).
 
     Returns ``vehicles``: id -> {route_length_m, duration_s, stop_time_s, time_loss_s, vtype,
-    occupied_distance_m}; ``rides``: person id -> {vehicle, waiting_time_s}.
+    occupied_distance_m}; ``rides``: person id -> {vehicle, waiting_time_s, and for a ride
+    that arrived: duration_s (boarding, after the pickup stop, to arrival, before the drop-off
+    stop) and route_length_m}.
     """
     vehicles: dict[str, dict[str, Any]] = {}
     rides: dict[str, dict[str, Any]] = {}
@@ -181,4 +191,10 @@ def parse_tripinfo(path: Path) -> dict[str, Any]:
                 "vehicle": ride.attrib.get("vehicle", ""),
                 "waiting_time_s": _float(ride.attrib, "waitingTime"),
             }
+            # an unfinished ride (write-unfinished) has arrival -1 and no length that counts
+            if _float(ride.attrib, "arrival") >= 0:
+                rides[person.attrib["id"]].update(
+                    duration_s=_float(ride.attrib, "duration"),
+                    route_length_m=_float(ride.attrib, "routeLength"),
+                )
     return {"vehicles": vehicles, "rides": rides}

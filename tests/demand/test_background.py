@@ -255,3 +255,12 @@ def test_sumo_runs_the_routes(tmp_path: Path) -> None:
     arrived = ET.parse(tripinfo).getroot().findall("tripinfo")
     assert len(arrived) == int(counts.attrib["inserted"])
     assert {t.get("vType") for t in arrived} == {BACKGROUND_TYPE}
+
+
+def test_the_background_vtype_takes_the_scenarios_attributes() -> None:
+    from rhcsumo.demand.background import _routes_xml
+
+    root = ET.fromstring(_routes_xml([(0.0, "a b")], {"speedFactor": "0.9", "tau": "1.5"}))
+    vtype = root.find("vType")
+    assert vtype.get("speedFactor") == "0.9" and vtype.get("tau") == "1.5"
+    assert ET.fromstring(_routes_xml([(0.0, "a b")])).find("vType").get("speedFactor") is None

@@ -87,6 +87,8 @@ def test_events_trips_and_idle_distance_are_exact(folder: Path):
     trip = trips.iloc[0]
     assert trip["taxi"] == "a" and trip["duration_s"] == 120
     assert trip["distance_km"] == pytest.approx(0.01 * KM_LAT + 0.01 * KM_LON)
+    # the traced path: the straight lines between the samples (here two legs at right angles)
+    assert trip["path_km"] == pytest.approx(0.01 * KM_LAT + 0.01 * KM_LON)
     assert trip["max_gap_s"] == 60
 
     by_hour = history.driving_by_hour(rec)

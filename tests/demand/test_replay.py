@@ -69,6 +69,10 @@ class ToyGeo:
 EDGE_REGION = np.array([0, 1, 1])  # w in region 0; m and e in region 1
 
 
+# the columns a trace request adds: its cab, and its traced twin for the plant check
+TRACE_COLUMNS = ["trace_taxi", "dropoff_outside", "trace_ride_s", "trace_path_km"]
+
+
 def at(edge: str, metres_north: float = 0.0) -> tuple[float, float]:
     """(lon, lat) of a point ``metres_north`` of an edge's midpoint."""
     lon = {"w": 0.05, "m": 0.15, "e": 0.25}[edge]
@@ -168,7 +172,7 @@ def test_local_midnight_is_los_angeles_wall_clock(date: str, unix_s: int):
 def test_requests_in_the_window_by_hand():
     window = requests()
     frame = window.requests
-    assert list(frame.columns) == [*REQUEST_COLUMNS, "trace_taxi", "dropoff_outside"]
+    assert list(frame.columns) == [*REQUEST_COLUMNS, *TRACE_COLUMNS]
     # c at the window's start (begin included); a and g at +600 (tie: trips' order, a first);
     # b at +900. d's pickups at -1 s and exactly at the end are out.
     assert frame["request_id"].tolist() == ["r000000", "r000001", "r000002", "r000003"]
@@ -246,7 +250,7 @@ def test_window_without_any_request_is_an_empty_frame_and_a_warning(caplog):
         trips, ToyGeo(), EDGE_REGION, DATE, BEGIN_S + 2700, BEGIN_S + 3000, MAX_SNAP_M
     )
     assert window.requests.empty
-    assert list(window.requests.columns) == [*REQUEST_COLUMNS, "trace_taxi", "dropoff_outside"]
+    assert list(window.requests.columns) == [*REQUEST_COLUMNS, *TRACE_COLUMNS]
     assert window.counts["requests"] == 0
     assert "no requests in the window" in caplog.text
 

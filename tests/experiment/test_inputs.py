@@ -9,12 +9,8 @@ import pytest
 
 from rhcsumo.config.loading import load_scenario
 from rhcsumo.errors import TracesMissingError
-from rhcsumo.experiment.inputs import (
-    for_dispatcher,
-    prepare_inputs,
-    runnable_dispatchers,
-    traces_missing,
-)
+from rhcsumo.experiment.inputs import for_dispatcher, prepare_inputs
+from rhcsumo.experiment.trace_extras import runnable_dispatchers, traces_missing
 from tests.conftest import ROOT, SMOKE, run_cli
 
 SF = ROOT / "scenarios" / "sf-north.yaml"

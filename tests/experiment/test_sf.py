@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from rhcsumo.config.loading import load_scenario
@@ -203,6 +204,15 @@ def test_short_sf_run_serves_requests_with_background_traffic(tmp_path: Path):
         assert s["idle_km"] > 10 and s["occupied_km"] > 50
         assert s["background_vehicles"] > 100
         assert 1 < s["background_mean_speed_mps"] < 20 and 1 < s["taxi_mean_speed_mps"] < 20
+        if DEFAULT_TRACES.is_dir():  # the plant held against the traced twin of each ride
+            rides = pd.read_parquet(path.parent / "plant_rides.parquet")
+            assert s["plant_rides"] == len(rides) > 0.5 * s["requests_delivered"]
+            assert 0.3 < s["plant_ride_time_ratio_p50"] < 3
+            assert 0.5 < s["plant_ride_distance_ratio_p50"] < 2  # the same trips, by length
+            assert 5 < s["plant_trace_occupied_moving_kmh"] < 40
+            assert set(s["plant_by_hour"]) == {"17"}
+        else:
+            assert "plant_rides" not in s
         if path.parent.name == "rhc":
             assert s["rhc_solved"] >= 1 and s["rhc_failed"] == 0 and s["rhc_moved_total"] > 0
         for key in (

@@ -262,3 +262,23 @@ def test_cli_missing_file_is_one_line_and_status_2(tmp_path: Path) -> None:
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [f"error: OSM file not found: {tmp_path / 'no.osm'}"]
     assert done.stdout == ""
+
+
+def test_speed_limits_pass_changes_only_the_untagged_streets(tmp_path: Path) -> None:
+    osm = tmp_path / "block.osm"
+    osm.write_text(BLOCK_OSM, encoding="utf-8")
+    plain = _sumolib_net(Path(build_network(osm, tmp_path / "plain").network_path))
+    report = build_network(osm, tmp_path / "ca", speed_limits="us-ca")
+    limited = _sumolib_net(Path(report.network_path))
+    before = {e.getID(): e.getSpeed() for e in plain.getEdges()}
+    after = {e.getID(): e.getSpeed() for e in limited.getEdges()}
+    assert set(after) == set(before) == LOOP_EDGES  # the same edges
+    # South and North Street have no maxspeed: SUMO's 50 km/h becomes California's 25 mph;
+    # East and West Street are tagged 25 mph and stay as they are
+    for edge in ("100", "-100", "102", "-102"):
+        assert before[edge] == pytest.approx(13.89) and after[edge] == pytest.approx(11.18)
+    for edge in ("101", "-101", "103", "-103"):
+        assert before[edge] == after[edge] == pytest.approx(11.18)
+    assert report.speed_limits == "us-ca" and report.speed_limited_edges == 4
+    assert "--edge-files" in report.commands[-1]
+    assert "speed limits where OSM has none: us-ca (4 edges" in "\n".join(report.lines())

@@ -45,3 +45,16 @@ def test_the_fleet_file_names_the_idle_algorithm(tmp_path) -> None:
     assert idle_param(path) == "randomCircling"
     with pytest.raises(ValueError, match=r"one of stop, randomCircling \(got 'taxistand'\)"):
         write_fleet_routes(path, ["t0"], ["a"], 0.0, 4, 10, 30, idle_algorithm="taxistand")
+
+
+def test_vehicle_types_of_a_scenario_reach_the_taxis_vtype(tmp_path) -> None:
+    from rhcsumo.config.sections import VehicleTypeConfig
+
+    cfg = VehicleTypeConfig(speed_factor=0.8, sigma=0.7)
+    assert cfg.sumo_attributes() == {"speedFactor": "0.8", "sigma": "0.7"}
+    assert VehicleTypeConfig().sumo_attributes() == {}  # SUMO's own defaults
+    path = tmp_path / "fleet.rou.xml"
+    write_fleet_routes(path, ["t0"], ["a"], 0.0, 4, 10, 30, vtype_attributes=cfg.sumo_attributes())
+    vtype = ET.parse(path).getroot().find("vType")
+    assert vtype.get("speedFactor") == "0.8" and vtype.get("sigma") == "0.7"
+    assert vtype.get("vClass") == "taxi"

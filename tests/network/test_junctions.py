@@ -1,0 +1,54 @@
+"""All-way stops at minor crossings, and the network with the plant's corrections applied."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from rhcsumo.network.junctions import all_way_stop_nodes
+from rhcsumo.network.osm import build_network
+from rhcsumo.network.patched import patched_network
+from rhcsumo.sim.sumo_home import ensure_sumo_home
+from tests.network.test_osm import BLOCK_OSM
+
+RES, PRIMARY = "highway.residential", "highway.primary"
+
+
+def test_only_unsignalled_crossings_of_minor_streets_become_all_way_stops():
+    nodes = [
+        ("a", "priority", [RES, RES, RES, RES]),  # a crossing of residential streets
+        ("b", "right_before_left", [RES, RES, "highway.unclassified"]),  # a T
+        ("c", "priority", [RES, RES]),  # a bend: two approaches
+        ("d", "priority", [RES, RES, PRIMARY]),  # a primary road has the right of way
+        ("e", "traffic_light", [RES, RES, RES]),  # signalled
+        ("f", "dead_end", [RES, RES, RES]),
+    ]
+    assert all_way_stop_nodes(nodes) == ["a", "b"]
+
+
+def _net(path: Path):
+    ensure_sumo_home()
+    import sumolib
+
+    return sumolib.net.readNet(str(path), withInternal=False)
+
+
+def test_the_patched_network_keeps_its_edges_and_is_cached(tmp_path: Path):
+    osm = tmp_path / "block.osm"
+    osm.write_text(BLOCK_OSM, encoding="utf-8")
+    source = Path(build_network(osm, tmp_path / "net").network_path)
+    assert patched_network(source, "none", "none", tmp_path / "cache") == source
+    patched = patched_network(source, "us-ca", "none", tmp_path / "cache")
+    assert patched.parent == tmp_path / "cache" / "networks" and patched != source
+    before, after = _net(source), _net(patched)
+    assert {e.getID() for e in before.getEdges()} == {e.getID() for e in after.getEdges()}
+    speeds = {e.getID(): e.getSpeed() for e in after.getEdges()}
+    assert speeds["100"] == pytest.approx(11.18)  # untagged South Street: 25 mph
+    stamp = patched.stat().st_mtime_ns
+    assert patched_network(source, "us-ca", "none", tmp_path / "cache") == patched
+    assert patched.stat().st_mtime_ns == stamp  # read from the cache, not made again
+    # the block's corners have two approaches each (a bend), so no all-way stop: same speeds
+    both = patched_network(source, "us-ca", "minor", tmp_path / "cache")
+    assert both != patched
+    assert {n.getType() for n in _net(both).getNodes()} == {n.getType() for n in after.getNodes()}
