@@ -10,6 +10,8 @@ simulation:
   seed: 7
 network:
   path: ../networks/sf-north/sf-north.net.xml.gz   # (c) OpenStreetMap contributors, ODbL
+  speed_limits: us-ca       # the calibrated plant: 25 mph where OSM has no limit (CVC 22352)
+  all_way_stops: minor      # and all-way stops at the crossings of minor streets
 regions:
   grid: [4, 4]
 fleet:
@@ -24,11 +26,15 @@ demand:
 background:
   scale: 1.0
   vehicles_per_hour: 1500
+  routes: traced            # starting and ending where the traced cabs drove
 history:
   traces: ../../shared/data/cabspotting
   model: leave-day-out     # learned without demand.date (cached in .cache/models)
   fallback_model: ../models/sf-north-4x4-demand.npz   # without the traces; learned for
                            # 4 x 4 regions and t2 = 600 s on every day (learn-demand)
+vehicle_types:             # the drivers, fitted to the traced ride times (docs/calibration.md)
+  taxi: {speed_factor: 0.79}
+  background: {speed_factor: 0.79}
 dispatch:
   period_s: 600             # t2
   matching_period_s: 30

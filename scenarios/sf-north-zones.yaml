@@ -13,6 +13,8 @@ simulation:
   seed: 7
 network:
   path: ../networks/sf-north/sf-north.net.xml.gz   # (c) OpenStreetMap contributors, ODbL
+  speed_limits: us-ca       # the calibrated plant: 25 mph where OSM has no limit (CVC 22352)
+  all_way_stops: minor      # and all-way stops at the crossings of minor streets
 regions:                    # the table's own twelve zones are the RHC's regions
   zones: ../examples/sf-north-demand/zones.geojson
   zone_id_field: zone_id
@@ -31,6 +33,9 @@ demand:
 history:
   source: *table            # the model is learned from the same table (its 24 days)
   model: leave-day-out      # without demand.date (cached in .cache/models)
+vehicle_types:             # the drivers, fitted to the traced ride times (docs/calibration.md)
+  taxi: {speed_factor: 0.79}
+  background: {speed_factor: 0.79}
 dispatch:
   period_s: 600             # t2
   matching_period_s: 30

@@ -12,6 +12,7 @@ set:
     - {kind: cruise}         # vacant taxis circle at random and take hails within 200 m
     - {kind: rhc}            # the paper's Algorithm 1 (T = 2, alpha 3 km, beta 0.005 per km)
     - {kind: rhc-no-realtime}
+    - {kind: trace-cruise}   # vacant taxis move as the traced cabs did, and take hails
 axes:
   demand.date: [2008-05-20, 2008-05-21, 2008-05-22, 2008-05-27, 2008-05-28, 2008-05-29,
                 2008-06-02, 2008-06-03, 2008-06-04, 2008-06-05]

@@ -4,7 +4,8 @@
 - :mod:`~rhcsumo.config.sections`: the sections of a scenario file;
 - :mod:`~rhcsumo.config.dispatchers`: the dispatcher sections, one model per kind;
 - :mod:`~rhcsumo.config.scenario`: the whole scenario and its cross-section checks (the clocks);
-- :mod:`~rhcsumo.config.loading`: YAML, ``--set`` overrides and one-line errors.
+- :mod:`~rhcsumo.config.loading`: YAML, ``--set`` overrides and one-line errors;
+- :mod:`~rhcsumo.config.calibration`: a calibration file (``calibrate``).
 """
 
 from rhcsumo.config.loading import load_history_scenario, load_scenario

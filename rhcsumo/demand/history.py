@@ -135,6 +135,14 @@ def pair_km_per_record(
     return out
 
 
+def pair_seconds_per_record(records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S) -> np.ndarray:
+    """Seconds from each record to the next of the same taxi (0 over gaps and at the end)."""
+    pairs = _pairs(records, gap_s)
+    out = np.zeros(len(records))
+    out[:-1] = np.where(pairs["counted"], pairs["dt"], 0)
+    return out
+
+
 # ----------------------------------------------------------------------------- events and trips
 
 

@@ -176,6 +176,11 @@ def historical_window(
     lonlat = np.column_stack([window["lon"].to_numpy(), window["lat"].to_numpy()])[chosen]
     inside = geo.in_boundary(lonlat) if lonlat.size else np.zeros(0, dtype=bool)
     km = km[chosen]
+    # the traced path (straight lines between the GPS samples) and the time of each pair
+    path_km = (
+        history.pair_km_per_record(window, gap_s, "straight_km")[chosen] if len(window) else km
+    )
+    pair_s = history.pair_seconds_per_record(window, gap_s)[chosen] if len(window) else km
     vacant_pair = window["occupied"].to_numpy()[chosen] == 0
     idle_km = float(km[vacant_pair & inside].sum())
     occupied_km = float(km[~vacant_pair & inside].sum())
@@ -264,6 +269,19 @@ def historical_window(
         "idle_km_per_taxi": idle_km / n_taxis if n_taxis else float("nan"),
         "idle_km_unrestricted": float(km[vacant_pair].sum()),
         "occupied_km_unrestricted": float(km[~vacant_pair].sum()),
+        **_per_vacant_hour(km, path_km, pair_s, vacant_pair & inside),
         **mismatch_summary(slots),
     }
     return HistoricalWindow(slots, summary, idle_by_hour, fleet.taxis, counts)
+
+
+def _per_vacant_hour(km, path_km, pair_s, vacant) -> dict[str, float]:
+    """Vacant driving per vacant taxi-hour: along the GPS samples (what a run's odometer is
+    held against) and in the paper's Manhattan distance; parked time counts as vacant time."""
+    hours = float(pair_s[vacant].sum()) / 3600
+    return {
+        "vacant_taxi_hours": hours,
+        "vacant_path_km": float(path_km[vacant].sum()),
+        "vacant_km_per_vacant_hour": float(path_km[vacant].sum()) / hours if hours else np.nan,
+        "vacant_km_per_vacant_hour_manhattan": float(km[vacant].sum()) / hours if hours else np.nan,
+    }

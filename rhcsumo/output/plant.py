@@ -182,7 +182,8 @@ def traced_moving_speed(
     return out
 
 
-def _quartiles(values: np.ndarray) -> dict[str, float]:
+def quartiles(values: np.ndarray) -> dict[str, float]:
+    """p25, p50 and p75 of the finite values (NaN for none)."""
     values = values[np.isfinite(values)]
     if values.size == 0:
         return {"p25": float("nan"), "p50": float("nan"), "p75": float("nan")}
@@ -196,10 +197,10 @@ def _ride_figures(rides: pd.DataFrame, prefix: str = "") -> dict[str, float]:
         ("time_ratio", "ride_time_ratio"),
         ("distance_ratio", "ride_distance_ratio"),
     ):
-        q = _quartiles(rides[column].to_numpy(float))
+        q = quartiles(rides[column].to_numpy(float))
         out.update({f"{prefix}{name}_{k}": v for k, v in q.items()})
-    out[f"{prefix}ride_speed_kmh_p50"] = _quartiles(rides["sumo_speed_kmh"].to_numpy(float))["p50"]
-    out[f"{prefix}trace_ride_speed_kmh_p50"] = _quartiles(rides["trace_speed_kmh"].to_numpy(float))[
+    out[f"{prefix}ride_speed_kmh_p50"] = quartiles(rides["sumo_speed_kmh"].to_numpy(float))["p50"]
+    out[f"{prefix}trace_ride_speed_kmh_p50"] = quartiles(rides["trace_speed_kmh"].to_numpy(float))[
         "p50"
     ]
     return out

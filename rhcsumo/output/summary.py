@@ -85,6 +85,7 @@ def summarize(
         "background_time_loss_per_vehicle_s": float(np.mean([v["time_loss_s"] for v in background]))
         if background
         else float("nan"),
+        **vacant_hours(tables["steps"], km["vacant_km"]),
         **in_service_statistics(tables["steps"]),
         "teleports": teleports,
         "orders_refused": orders_refused,
@@ -92,6 +93,19 @@ def summarize(
     if "repositions" in tables:
         summary.update(reposition_summary(tables["repositions"]))
     return summary
+
+
+def vacant_hours(steps: pd.DataFrame, vacant_km: float) -> dict[str, float]:
+    """Vacant taxi-hours (the vacant taxis of each matching tick times the time to the next
+    tick) and the vacant km driven per vacant taxi-hour, parked time included."""
+    if "vacant" not in steps or len(steps) < 2:
+        return {"vacant_taxi_hours": float("nan"), "vacant_km_per_vacant_hour": float("nan")}
+    dt = np.diff(steps["time_s"].to_numpy(float))
+    hours = float(np.sum(steps["vacant"].to_numpy(float)[:-1] * dt)) / 3600
+    return {
+        "vacant_taxi_hours": hours,
+        "vacant_km_per_vacant_hour": vacant_km / hours if hours > 0 else float("nan"),
+    }
 
 
 def in_service_statistics(steps: pd.DataFrame) -> dict[str, float]:

@@ -9,13 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-
-def _q(values: np.ndarray) -> dict[str, float]:
-    values = values[np.isfinite(values)]
-    if values.size == 0:
-        return {"p25": float("nan"), "p50": float("nan"), "p75": float("nan")}
-    p25, p50, p75 = np.percentile(values, [25, 50, 75])
-    return {"p25": float(p25), "p50": float(p50), "p75": float(p75)}
+from rhcsumo.output.plant import quartiles
 
 
 def pool_rides(rides: pd.DataFrame) -> dict[str, Any]:
@@ -27,10 +21,10 @@ def pool_rides(rides: pd.DataFrame) -> dict[str, Any]:
         days = frame.groupby("date")["time_ratio"].median()
         return {
             "rides": len(frame),
-            "time_ratio": _q(frame["time_ratio"].to_numpy(float)),
-            "distance_ratio": _q(frame["distance_ratio"].to_numpy(float)),
-            "ride_speed_kmh": _q(frame["sumo_speed_kmh"].to_numpy(float))["p50"],
-            "trace_ride_speed_kmh": _q(frame["trace_speed_kmh"].to_numpy(float))["p50"],
+            "time_ratio": quartiles(frame["time_ratio"].to_numpy(float)),
+            "distance_ratio": quartiles(frame["distance_ratio"].to_numpy(float)),
+            "ride_speed_kmh": quartiles(frame["sumo_speed_kmh"].to_numpy(float))["p50"],
+            "trace_ride_speed_kmh": quartiles(frame["trace_speed_kmh"].to_numpy(float))["p50"],
             "day_medians": {str(k): float(v) for k, v in days.items()},
             "day_min": float(days.min()) if len(days) else float("nan"),
             "day_max": float(days.max()) if len(days) else float("nan"),
@@ -126,26 +120,31 @@ def calibration_page(result: dict[str, Any]) -> str:
         for ev in alone
     ]
     lines += _table(["lever", "ratio (quartiles)", "change"], rows)
-    for title, key in (("## Judged days", "judged"), ("## Other windows, calibrated", "extra")):
-        evaluations = result.get(key) or []
-        if not evaluations:
-            continue
-        hours = _hours(evaluations)
-        lines += ["", title, ""]
+    judged = result.get("judged") or []
+    if judged:
+        hours = _hours(judged)
+        lines += ["", "## Judged days", ""]
         rows = []
-        for ev in evaluations:
+        for ev in judged:
             by_hour = ev["pooled"].get("by_hour", {})
             cells = [_with_days(by_hour[h]) if h in by_hour else "-" for h in hours]
             rows.append([ev["label"], _ratio(ev["pooled"]), *cells, _plant(ev)])
-        lines += _table(
-            [
-                "plant",
-                "ratio (quartiles)",
-                *[f"{h} h (days' medians)" for h in hours],
-                "teleports (per 1,000 trips)",
-            ],
-            rows,
-        )
+        header = ["plant", "ratio (quartiles)", *[f"{h} h (days' medians)" for h in hours]]
+        lines += _table([*header, "teleports (per 1,000 trips)"], rows)
+    extra = result.get("extra") or []
+    if extra:
+        lines += ["", "## Other windows, calibrated", ""]
+        rows = [
+            [ev["label"], "all", _ratio(ev["pooled"]), str(ev["pooled"]["rides"]), _plant(ev)]
+            for ev in extra
+        ]
+        for ev in extra:
+            rows += [
+                [ev["label"], f"{h} h", _ratio(fig), str(fig["rides"]), ""]
+                for h, fig in ev["pooled"].get("by_hour", {}).items()
+            ]
+        header = ["plant", "hour", "ratio (quartiles)", "rides", "teleports (per 1,000 trips)"]
+        lines += _table(header, rows)
     lines += ["", "## Speeds [km/h] and service", ""]
     rows = []
     for ev in [*steps, *(result.get("judged") or [])]:

@@ -30,6 +30,8 @@ COMPARISON_ROWS: list[tuple[str, str, str]] = [
     ("vacant_km", "  vacant/reposition km", "{:.1f}"),
     ("to_pickup_km", "  to-pickup km", "{:.1f}"),
     ("idle_km_per_taxi", "idle km per taxi", "{:.2f}"),
+    ("vacant_km_per_vacant_hour", "vacant km per vacant taxi-hour (traces: GPS path)", "{:.2f}"),
+    ("vacant_km_per_vacant_hour_manhattan", "  traces, Manhattan", "{:.2f}"),
     ("occupied_km", "occupied km", "{:.1f}"),
     ("", "repositioning", ""),
     ("repositions_ordered", "  orders", "{:.0f}"),

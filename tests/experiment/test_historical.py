@@ -160,6 +160,11 @@ def test_idle_and_occupied_km_by_hand():
     assert s["occupied_km"] == pytest.approx(0.08 * KM_LON)  # a's 0.07 and e's 0.01
     assert s["occupied_km_unrestricted"] == pytest.approx(0.08 * KM_LON)
     assert s["idle_km_per_taxi"] == pytest.approx(s["idle_km"] / 5)
+    # every toy pair runs along one axis, so the GPS path is the Manhattan distance
+    assert s["vacant_path_km"] == pytest.approx(s["idle_km"])
+    assert s["vacant_taxi_hours"] > 0
+    assert s["vacant_km_per_vacant_hour"] == pytest.approx(s["idle_km"] / s["vacant_taxi_hours"])
+    assert s["vacant_km_per_vacant_hour_manhattan"] == pytest.approx(s["vacant_km_per_vacant_hour"])
     assert (s["kind"], s["demand_source"]) == ("historical", "trace")
     # pairs by the local hour of their start: 00:xx until b's pair at 3700 s
     by_hour = hw.idle_by_hour

@@ -173,3 +173,13 @@ def test_tripinfo_rides_carry_their_time_and_length(tmp_path):
     rides = parse_tripinfo(path)["rides"]
     assert rides["r000001"]["duration_s"] == 79.0 and rides["r000001"]["route_length_m"] == 488.25
     assert "duration_s" not in rides["r000002"]  # unfinished
+
+
+def test_vacant_taxi_hours_come_from_the_matching_ticks():
+    from rhcsumo.output.summary import vacant_hours
+
+    steps = pd.DataFrame({"time_s": [0.0, 30.0, 60.0, 90.0], "vacant": [10, 20, 0, 5]})
+    out = vacant_hours(steps, vacant_km=5.0)
+    assert out["vacant_taxi_hours"] == pytest.approx((10 * 30 + 20 * 30) / 3600)
+    assert out["vacant_km_per_vacant_hour"] == pytest.approx(5.0 / out["vacant_taxi_hours"])
+    assert np.isnan(vacant_hours(steps.iloc[:1], 1.0)["vacant_km_per_vacant_hour"])
