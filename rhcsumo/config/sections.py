@@ -89,12 +89,15 @@ class NetworkConfig(_Strict):
     cache, with the same edges, junctions and lights: ``speed_limits: us-ca`` gives the roads
     that OpenStreetMap has no ``maxspeed`` for California's 25 mph (motorways 65 mph) instead of
     SUMO's 50-100 km/h, and ``all_way_stops: minor`` makes the unsignalled crossings of minor
-    streets all-way stops. Unset (or ``none``): the file as it is."""
+    streets all-way stops. ``tls_cycle_s`` rebuilds every traffic light's program with that
+    cycle (netconvert's ``--tls.rebuild --tls.cycle.time``; the file's lights have netconvert's
+    90 s). Unset (or ``none``): the file as it is."""
 
     path: ScenarioPath | None = None
     generator: GridGeneratorConfig | None = None
     speed_limits: Literal["none", "us-ca"] | None = Field(None, exclude_if=lambda v: v is None)
     all_way_stops: Literal["none", "minor"] | None = Field(None, exclude_if=lambda v: v is None)
+    tls_cycle_s: float | None = Field(None, ge=20, le=300, exclude_if=lambda v: v is None)
 
     @model_validator(mode="after")
     def _exactly_one(self) -> NetworkConfig:

@@ -226,13 +226,17 @@ def _simulate(
 
 def _plant_network(scenario: Scenario, network_file: Path, run_dir: Path) -> Path:
     """The network with the scenario's corrections (``network.speed_limits``,
-    ``network.all_way_stops``), cached beside the learned models."""
+    ``network.all_way_stops``, ``network.tls_cycle_s``), cached beside the learned models."""
     from rhcsumo.network.patched import patched_network
 
     net = scenario.network
     cache = scenario.history.cache_dir or run_dir
     return patched_network(
-        network_file, net.speed_limits or "none", net.all_way_stops or "none", cache
+        network_file,
+        net.speed_limits or "none",
+        net.all_way_stops or "none",
+        cache,
+        net.tls_cycle_s,
     )
 
 

@@ -1,7 +1,8 @@
 """A network with the plant's corrections applied (``network.speed_limits``,
-``network.all_way_stops``): the same edges, junctions and traffic lights as the file, with
-legal speed limits where OSM has none (:mod:`rhcsumo.network.speeds`) and all-way stops at
-minor crossings (:mod:`rhcsumo.network.junctions`).
+``network.all_way_stops``, ``network.tls_cycle_s``): the same edges, junctions and traffic
+lights as the file, with legal speed limits where OSM has none (:mod:`rhcsumo.network.speeds`),
+all-way stops at minor crossings (:mod:`rhcsumo.network.junctions`) and the lights' programs
+rebuilt with another cycle.
 
 netconvert applies them (``--sumo-net-file`` with ``--edge-files`` and ``--node-files``, about
 2 s on sf-north) into ``<cache>/networks/``, keyed on the file's SHA-256 and the corrections,
@@ -27,24 +28,34 @@ PATCH_VERSION = 1  # bump when what a correction changes changes
 
 
 def patched_network(
-    network_file: Path, speed_limits: str, all_way_stops: str, cache_dir: Path
+    network_file: Path,
+    speed_limits: str,
+    all_way_stops: str,
+    cache_dir: Path,
+    tls_cycle_s: float | None = None,
 ) -> Path:
-    """The network file with the corrections (the file itself when both are ``none``)."""
-    if speed_limits == "none" and all_way_stops == "none":
+    """The network file with the corrections (the file itself when there is none):
+    ``tls_cycle_s`` rebuilds every traffic light's program with that cycle."""
+    if speed_limits == "none" and all_way_stops == "none" and tls_cycle_s is None:
         return Path(network_file)
-    key = hashlib.sha256(
-        f"{sha256_of(network_file)}|{speed_limits}|{all_way_stops}|{PATCH_VERSION}".encode()
-    ).hexdigest()[:16]
+    what = f"{speed_limits}|{all_way_stops}|{tls_cycle_s}|{PATCH_VERSION}"
+    key = hashlib.sha256(f"{sha256_of(network_file)}|{what}".encode()).hexdigest()[:16]
     stem = Path(network_file).name.removesuffix(".gz").removesuffix(".net.xml")
     target = Path(cache_dir) / "networks" / f"{stem}-{key}.net.xml.gz"
     if target.is_file():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
-    _build(Path(network_file), speed_limits, all_way_stops, target)
+    _build(Path(network_file), speed_limits, all_way_stops, tls_cycle_s, target)
     return target
 
 
-def _build(network_file: Path, speed_limits: str, all_way_stops: str, target: Path) -> None:
+def _build(
+    network_file: Path,
+    speed_limits: str,
+    all_way_stops: str,
+    tls_cycle_s: float | None,
+    target: Path,
+) -> None:
     from rhcsumo.network.junctions import all_way_stop_nodes, net_nodes, nodes_xml
     from rhcsumo.network.osm import _netconvert_env, _read_net, netconvert_error
     from rhcsumo.network.speeds import net_edges, speed_patch, sumo_typemap, type_speeds
@@ -62,6 +73,8 @@ def _build(network_file: Path, speed_limits: str, all_way_stops: str, target: Pa
         if stops:
             (work / "stops.nod.xml").write_text(nodes_xml(stops), encoding="utf-8")
             argv += ["--node-files", "stops.nod.xml"]
+        if tls_cycle_s is not None:
+            argv += ["--tls.rebuild", "--tls.cycle.time", f"{tls_cycle_s:g}"]
         argv += ["--output-file", "patched.net.xml.gz"]
         done = subprocess.run(
             argv, cwd=work, env=_netconvert_env(), capture_output=True, text=True, check=False
@@ -73,10 +86,11 @@ def _build(network_file: Path, speed_limits: str, all_way_stops: str, target: Pa
             )
         os.replace(work / "patched.net.xml.gz", target)
     log.info(
-        "network %s: speed limits %s on %d edges, %d all-way stops -> %s",
+        "network %s: speed limits %s on %d edges, %d all-way stops, light cycles %s -> %s",
         network_file.name,
         speed_limits,
         len(edges.edges),
         len(stops),
+        "as built" if tls_cycle_s is None else f"{tls_cycle_s:g} s",
         target,
     )

@@ -52,3 +52,48 @@ def test_the_patched_network_keeps_its_edges_and_is_cached(tmp_path: Path):
     both = patched_network(source, "us-ca", "minor", tmp_path / "cache")
     assert both != patched
     assert {n.getType() for n in _net(both).getNodes()} == {n.getType() for n in after.getNodes()}
+
+
+def test_light_cycles_are_rebuilt_with_the_cycle_asked(tmp_path: Path):
+    import subprocess
+
+    from rhcsumo.sim.sumo_home import sumo_binary
+
+    grid = tmp_path / "lights.net.xml.gz"
+    subprocess.run(
+        [
+            sumo_binary("netgenerate"),
+            "--grid",
+            "--grid.number",
+            "3",
+            "--grid.length",
+            "150",
+            "--default-junction-type",
+            "traffic_light",
+            "--output-file",
+            str(grid),
+        ],
+        check=True,
+        capture_output=True,
+    )
+
+    def cycles(path: Path) -> set[float]:
+        return {
+            sum(p.duration for p in prog.getPhases())
+            for t in _net_programs(path).getTrafficLights()
+            for prog in t.getPrograms().values()
+        }
+
+    assert cycles(grid) == {90}  # netconvert's and netgenerate's default
+    patched = patched_network(grid, "none", "none", tmp_path, tls_cycle_s=60)
+    assert cycles(patched) == {60}
+    assert {e.getID() for e in _net(patched).getEdges()} == {
+        e.getID() for e in _net(grid).getEdges()
+    }
+
+
+def _net_programs(path: Path):
+    ensure_sumo_home()
+    import sumolib
+
+    return sumolib.net.readNet(str(path), withInternal=False, withPrograms=True)

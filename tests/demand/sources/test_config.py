@@ -91,5 +91,7 @@ def test_a_run_whose_demand_is_a_zone_hour_table(tmp_path):
         assert s["inputs_requests"] == s["inputs_source_requests_in_window"] - s.get(
             "inputs_same_edge_dropped", 0
         )
-        assert s["requests_served"] > 0.5 * s["inputs_requests"]
+        # 150 taxis placed at random at 17:00 on the calibrated plant (25 mph, drivers at 0.79
+        # of it): in ten minutes about half the requests are picked up (53 of 107 on 2008-05-20)
+        assert s["requests_served"] > 0.4 * s["inputs_requests"]
     assert summaries["rhc"]["rhc_solved"] >= 1 and summaries["rhc"]["rhc_moved_total"] > 0
