@@ -1,7 +1,7 @@
 """``python -m rhcsumo validate FILE``: a scenario, a sweep file, a trace replay scenario (or a
-sweep over one) or a learn-demand scenario, checked as the command that runs it would check it
-before its first run, without simulating (the sumo binary checks the options for one step;
-docs/errors.md, "Where errors are found")."""
+sweep over one), a learn-demand scenario or a calibration file, checked as the command that
+runs it would check it before its first run, without simulating (the sumo binary checks the
+options for one step; docs/errors.md, "Where errors are found")."""
 
 from __future__ import annotations
 
@@ -31,6 +31,8 @@ def validate_command(args: argparse.Namespace) -> int:
         return _validate_sweep(args)
     if kind == "history":
         return _validate_history(args)
+    if kind == "calibration":
+        return _validate_calibration(args)
     scenario = load_scenario(args.scenario, args.overrides)
     output_folder(scenario.output.folder, "output.folder", create=False)
     cache_folder(scenario, create=False)
@@ -90,6 +92,8 @@ def _file_kind(path: Path) -> str:
     from rhcsumo.config.loading import RUN_SECTIONS, read_yaml
 
     data = read_yaml(path)
+    if "levers" in data and "fit_dates" in data:
+        return "calibration"
 
     def replay(data: dict) -> bool:
         return "replay" in data and "simulation" not in data
@@ -106,6 +110,17 @@ def _file_kind(path: Path) -> str:
         return "replay"
     has_run = any(key in data for key in RUN_SECTIONS)
     return "history" if "history" in data and not has_run else "road"
+
+
+def _validate_calibration(args: argparse.Namespace) -> int:
+    """A calibration file: every scenario it will run that is known before it starts."""
+    from rhcsumo.experiment.calibration import planned_scenarios
+
+    if args.overrides:
+        raise RhcsumoError(f"{args.scenario}: --set is not for a calibration file; edit its set")
+    plans = planned_scenarios(args.scenario)
+    print(f"{args.scenario}: valid calibration: {len(plans)} runs known before it starts")
+    return 0
 
 
 def _validate_history(args: argparse.Namespace) -> int:

@@ -106,6 +106,11 @@ def load_calibration(path: str | Path) -> tuple[CalibrationConfig, dict[str, Any
 
     path = Path(path)
     data = read_yaml(path)
+    if "levers" not in data and any(k in data for k in ("simulation", "axes", "replay")):
+        raise ConfigError(
+            f"{path}: this is a scenario or a sweep, not a calibration file; calibrate takes a "
+            "file with base, fit_dates and levers (scenarios/calibrate-sf-north.yaml)"
+        )
     try:
         spec = CalibrationConfig.model_validate(data)
     except ValidationError as exc:

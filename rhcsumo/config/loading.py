@@ -308,6 +308,11 @@ def _looks_numeric(text: str) -> bool:
 def check_file_kind(data: dict[str, Any], source: str, wanted: str) -> None:
     """ConfigError when a file of another kind is given to a command: a sweep file (``base``
     and ``axes``), a trace replay scenario (``replay``) or a road scenario."""
+    if "levers" in data and "fit_dates" in data and wanted != "calibration":
+        raise ConfigError(
+            f"{source}: this is a calibration file (base, fit_dates, levers); run it with "
+            "python -m rhcsumo calibrate"
+        )
     if "base" in data and "axes" in data and wanted != "sweep":
         raise ConfigError(
             f"{source}: this is a sweep file (base, axes); run it with python -m rhcsumo sweep "

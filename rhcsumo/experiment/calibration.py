@@ -163,6 +163,42 @@ def _evaluate(ctx: _Context, label: str, overrides: dict[str, Any], dates: list[
     return {**out, "rides_frame": rides}
 
 
+def planned_scenarios(path: str | Path) -> list[tuple[str, Any]]:
+    """Every scenario a calibration will run that is known before it starts, validated (a
+    search lever at its ``low``, ``first`` and ``high``): what ``validate`` checks."""
+    spec, base, base_dir = load_calibration(path)
+    plans: list[tuple[str, dict[str, Any], list[str]]] = [("before", dict(spec.start), [])]
+    current = dict(spec.start)
+    for lever in spec.levers:
+        if lever.set is not None:
+            current = {**current, **lever.set}
+            plans.append((lever.name, dict(current), []))
+            continue
+        for x in (lever.search.low, lever.search.first, lever.search.high):
+            plans.append(
+                (f"{lever.name} {x:g}", {**current, **dict.fromkeys(lever.search.keys, x)}, [])
+            )
+        current = {**current, **dict.fromkeys(lever.search.keys, lever.search.first)}
+    plans += [("calibrated, judged", current, list(spec.judge_dates))]
+    plans += [
+        (f"calibrated, {w.name}", {**current, **w.set}, list(w.dates)) for w in spec.extra_windows
+    ]
+    out = []
+    for label, overrides, dates in plans:
+        data = base
+        for key, value in overrides.items():
+            where = f"{path}: {label}: {key}"
+            data = set_value(data, parse_key_path(key, where), value, where)
+        runs = expand(
+            data,
+            {"demand.date": dates or list(spec.fit_dates)},
+            source=f"{path} ({label})",
+            base_dir=base_dir,
+        )
+        out += [(f"{label}, {run.scenario.demand.date}", run.scenario) for run in runs]
+    return out
+
+
 def _ratio(ev: dict[str, Any]) -> float:
     return float(ev["pooled"]["time_ratio"]["p50"])
 

@@ -12,7 +12,7 @@ from rhcsumo.config.calibration import SearchConfig, load_calibration
 from rhcsumo.errors import ConfigError
 from rhcsumo.experiment.calibration import secant_search
 from rhcsumo.report.calibration import calibration_page, pool_rides
-from tests.conftest import ROOT
+from tests.conftest import ROOT, run_cli
 
 GOOD = """
 base: {base}
@@ -177,3 +177,23 @@ def test_the_page_gives_each_levers_share_of_the_gap():
     assert "| drivers alone | 0.900 (0.90-0.90) | +0.150 |" in page
     assert "network.speed_limits: us-ca" in page
     assert np.isfinite(steps[0]["pooled"]["time_ratio"]["p50"])
+
+
+def test_validate_checks_every_planned_run_and_commands_name_the_file_kind():
+    calibration = str(ROOT / "scenarios" / "calibrate-sf-north.yaml")
+    done = run_cli("validate", calibration)
+    assert done.returncode == 0, done.stderr
+    # 5 fitted days x (before, 3 levers, 3 search values) + 10 judged + 2 other windows
+    assert "valid calibration: 47 runs known before it starts" in done.stdout
+    wrong = run_cli("run", calibration)
+    assert wrong.returncode == 2 and "this is a calibration file" in wrong.stderr
+    wrong = run_cli("calibrate", str(ROOT / "scenarios" / "sf-north.yaml"))
+    assert wrong.returncode == 2 and "not a calibration file" in wrong.stderr
+
+
+def test_a_bad_lever_value_fails_validate_with_the_step(tmp_path):
+    base = ROOT / "scenarios" / "sf-north-calibration.yaml"
+    text = GOOD.format(base=base).replace("network.speed_limits: us-ca", "network.speed_limits: xx")
+    done = run_cli("validate", str(_write(tmp_path, text)))
+    assert done.returncode == 2
+    assert "(limits" in done.stderr and "network.speed_limits" in done.stderr
