@@ -107,8 +107,9 @@ def day_number(date: Any) -> int:
 # ----------------------------------------------------------------------------- pairs of records
 
 
-def _pairs(records: pd.DataFrame, gap_s: float) -> dict[str, np.ndarray]:
-    """Per consecutive pair (i, i+1), i = 0..m-2: state, dt, km and whether it counts as driving.
+def _pairs(records: pd.DataFrame, gap_s: float, straight: bool = False) -> dict[str, np.ndarray]:
+    """Per consecutive pair (i, i+1), i = 0..m-2: state, dt, km (and with ``straight`` the
+    straight line, ``straight_km``) and whether it counts as driving.
 
     ``counted`` is False across two taxis and over gaps longer than ``gap_s``.
     """
@@ -120,27 +121,31 @@ def _pairs(records: pd.DataFrame, gap_s: float) -> dict[str, np.ndarray]:
     counted = (taxi[1:] == taxi[:-1]) & (dt <= gap_s)
     km = manhattan_km(np.diff(lat), np.diff(lon))
     state = records["occupied"].to_numpy()[:-1]
-    straight = straight_km(np.diff(lat), np.diff(lon))
-    return {"state": state, "dt": dt, "km": km, "straight_km": straight, "counted": counted}
-
-
-def pair_km_per_record(
-    records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S, measure: str = "km"
-) -> np.ndarray:
-    """Driven km from each record to the next of the same taxi (0 over gaps and at the end):
-    Manhattan (``measure="km"``, the paper's) or the straight line (``"straight_km"``)."""
-    pairs = _pairs(records, gap_s)
-    out = np.zeros(len(records))
-    out[:-1] = np.where(pairs["counted"], pairs[measure], 0.0)
+    out = {"state": state, "dt": dt, "km": km, "counted": counted}
+    if straight:
+        out["straight_km"] = straight_km(np.diff(lat), np.diff(lon))
     return out
 
 
-def pair_seconds_per_record(records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S) -> np.ndarray:
-    """Seconds from each record to the next of the same taxi (0 over gaps and at the end)."""
-    pairs = _pairs(records, gap_s)
-    out = np.zeros(len(records))
-    out[:-1] = np.where(pairs["counted"], pairs["dt"], 0)
+def pair_values_per_record(
+    records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S, measures: tuple[str, ...] = ("km",)
+) -> list[np.ndarray]:
+    """From each record to the next of the same taxi (0 over gaps and at the end), one array per
+    measure, from one pass over the pairs: ``km`` (Manhattan, the paper's), ``straight_km``
+    (the straight line: summed, the GPS path) or ``dt`` (seconds)."""
+    pairs = _pairs(records, gap_s, straight="straight_km" in measures)
+    out = []
+    for measure in measures:
+        values = np.zeros(len(records))
+        values[:-1] = np.where(pairs["counted"], pairs[measure], 0.0)
+        out.append(values)
     return out
+
+
+def pair_km_per_record(records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S) -> np.ndarray:
+    """Driven km (Manhattan) from each record to the next of the same taxi (0 over gaps and at
+    the end)."""
+    return pair_values_per_record(records, gap_s)[0]
 
 
 # ----------------------------------------------------------------------------- events and trips
@@ -173,8 +178,10 @@ def trips(records: pd.DataFrame, gap_s: float = DEFAULT_GAP_S) -> pd.DataFrame:
     # States alternate, so a pickup's drop-off is the next event when it is of the same taxi.
     p = np.flatnonzero(is_pickup[:-1] & (taxi[1:] == taxi[:-1]))
     q = p + 1
-    km = np.concatenate([[0.0], np.cumsum(pair_km_per_record(records, gap_s))])
-    path = np.concatenate([[0.0], np.cumsum(pair_km_per_record(records, gap_s, "straight_km"))])
+    km, path = (
+        np.concatenate([[0.0], np.cumsum(values)])
+        for values in pair_values_per_record(records, gap_s, ("km", "straight_km"))
+    )
     time = records["time"].to_numpy()
     rp, rq = ev["record"].to_numpy()[p], ev["record"].to_numpy()[q]
     # gaps[i] = time[i+1] - time[i]; the trip's gaps are gaps[rp:rq] (rq > rp, and trips of a

@@ -5,8 +5,9 @@ A **transition** starts at a vacant record i of a cab (time t_i, position p_i) a
 records around that time (k, k + 1 with t_k <= t_i + T < t_{k+1}). It exists only if the cab
 stayed vacant and on duty all along: records i .. k + 1 all vacant, of the same cab, no two
 consecutive ones more than ``gap_s`` apart. Its ``path_km`` is the distance along the GPS
-samples (straight lines between consecutive records, :func:`path_km_per_record`) from p_i to
-the interpolated end, its displacement the straight line from p_i to the end.
+samples (straight lines between consecutive records,
+:func:`rhcsumo.demand.history.pair_values_per_record`) from p_i to the interpolated end, its
+displacement the straight line from p_i to the end.
 
 The **model** (:class:`VacantMotion`) keeps every transition's displacement (network metres)
 with its origin's local hour, cell (a square grid of ``cell_m`` over the origins, in network
@@ -38,19 +39,6 @@ _EPS = 1e-9
 def _same_taxi(records: pd.DataFrame) -> np.ndarray:
     codes = records["taxi"].cat.codes.to_numpy()
     return codes[1:] == codes[:-1]
-
-
-def path_km_per_record(records: pd.DataFrame, gap_s: float = history.DEFAULT_GAP_S) -> np.ndarray:
-    """Straight-line km from each record to the next of the same taxi (0 over gaps longer than
-    ``gap_s``, across taxis and at the end): the path along the GPS samples."""
-    out = np.zeros(len(records))
-    if len(records) < 2:
-        return out
-    dlat = np.diff(records["lat"].to_numpy()) * history.KM_PER_DEG_LAT
-    dlon = np.diff(records["lon"].to_numpy()) * history.KM_PER_DEG_LON
-    counted = _same_taxi(records) & (np.diff(records["time"].to_numpy()) <= gap_s)
-    out[:-1] = np.where(counted, np.hypot(dlat, dlon), 0.0)
-    return out
 
 
 @dataclass(frozen=True)
@@ -101,7 +89,7 @@ def vacant_transitions(
         _same_taxi(records) & (np.diff(time) <= gap_s) & (occupied[:-1] == 0) & (occupied[1:] == 0)
     )
     bad_before = np.concatenate([[0], np.cumsum(~good)])  # bad pairs among 0 .. j - 1
-    km = path_km_per_record(records, gap_s)
+    (km,) = history.pair_values_per_record(records, gap_s, ("straight_km",))
     km_before = np.concatenate([[0.0], np.cumsum(km)])
     candidates = (
         np.flatnonzero(occupied == 0)

@@ -171,16 +171,17 @@ def historical_window(
     # ------------------------------------------------------------ distance
     codes = window["taxi"].cat.codes.to_numpy()
     time = window["time"].to_numpy()
-    km = history.pair_km_per_record(window, gap_s) if len(window) else np.zeros(0)
+    # Manhattan km, the traced path (straight lines between the GPS samples) and the seconds
+    # of each pair, in one pass
+    km, path_km, pair_s = (
+        history.pair_values_per_record(window, gap_s, ("km", "straight_km", "dt"))
+        if len(window)
+        else (np.zeros(0),) * 3
+    )
     chosen = np.isin(codes, fleet_codes) & (time >= start) & (time < end)
     lonlat = np.column_stack([window["lon"].to_numpy(), window["lat"].to_numpy()])[chosen]
     inside = geo.in_boundary(lonlat) if lonlat.size else np.zeros(0, dtype=bool)
-    km = km[chosen]
-    # the traced path (straight lines between the GPS samples) and the time of each pair
-    path_km = (
-        history.pair_km_per_record(window, gap_s, "straight_km")[chosen] if len(window) else km
-    )
-    pair_s = history.pair_seconds_per_record(window, gap_s)[chosen] if len(window) else km
+    km, path_km, pair_s = km[chosen], path_km[chosen], pair_s[chosen]
     vacant_pair = window["occupied"].to_numpy()[chosen] == 0
     idle_km = float(km[vacant_pair & inside].sum())
     occupied_km = float(km[~vacant_pair & inside].sum())

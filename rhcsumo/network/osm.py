@@ -29,8 +29,9 @@ import numpy as np
 from rhcsumo.errors import NetworkError, clip
 from rhcsumo.files import write_json
 from rhcsumo.network.graph import largest_strongly_connected
+from rhcsumo.network.patched import apply_corrections
 from rhcsumo.network.road import MIN_EDGE_LENGTH_M
-from rhcsumo.network.speeds import SpeedPatch, net_edges, speed_patch, sumo_typemap, type_speeds
+from rhcsumo.network.speeds import SpeedPatch
 from rhcsumo.sim.sumo_home import ensure_sumo_home, sumo_binary
 
 # Checked with SUMO 1.28 on ../shared/data/osm/sf-north.osm (see ../shared/data/README.md).
@@ -192,15 +193,10 @@ def build_network(
             net = _read_net(current, osm_path)
 
         _check_geo_reference(imported, net, osm_path)
-        patch = speed_patch(net_edges(net), type_speeds(sumo_typemap()), speed_limits)
-        if patch.edges:
-            patch_file = work / "speed-limits.edg.xml"
-            patch_file.write_text(patch.patch_xml(), encoding="utf-8")
-            result = work / "speeds.net.xml.gz"
-            argv = [netconvert, "--sumo-net-file", current.name, "--edge-files", patch_file.name]
-            argv += ["--output-file", result.name]
-            _run_netconvert(argv, work, osm_path)
-            commands.append(_display(argv, osm_path))
+        result = work / "speeds.net.xml.gz"
+        corrections = apply_corrections(net, current, result, speed_limits)
+        if corrections.command:  # the last pass: legal speed limits where OSM has none
+            commands.append(shlex.join(corrections.command))
             current = result
             net = _read_net(current, osm_path)
             _check_geo_reference(imported, net, osm_path)
@@ -213,7 +209,7 @@ def build_network(
             imported=imported,
             net=net,
             elapsed_s=time.perf_counter() - start,
-            speed_limits=patch,
+            speed_limits=corrections.speeds,
         )
         os.replace(current, target)
     write_json(out_dir / REPORT_FILE, report.to_dict())

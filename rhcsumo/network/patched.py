@@ -17,10 +17,13 @@ import logging
 import os
 import subprocess
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from rhcsumo.errors import NetworkError
 from rhcsumo.files import sha256_of
+from rhcsumo.network.speeds import SpeedPatch
 
 log = logging.getLogger(__name__)
 
@@ -56,26 +59,66 @@ def _build(
     tls_cycle_s: float | None,
     target: Path,
 ) -> None:
+    from rhcsumo.network.osm import _read_net
+
+    net = _read_net(network_file, network_file)
+    done = apply_corrections(net, network_file, target, speed_limits, all_way_stops, tls_cycle_s)
+    log.info(
+        "network %s: speed limits %s on %d edges, %d all-way stops, light cycles %s -> %s",
+        network_file.name,
+        speed_limits,
+        len(done.speeds.edges),
+        len(done.stops),
+        "as built" if tls_cycle_s is None else f"{tls_cycle_s:g} s",
+        target,
+    )
+
+
+@dataclass(frozen=True)
+class Corrections:
+    """What :func:`apply_corrections` changed, and the netconvert call (empty: none)."""
+
+    speeds: SpeedPatch
+    stops: tuple[str, ...]
+    command: tuple[str, ...]
+
+
+def apply_corrections(
+    net: Any,
+    network_file: Path,
+    target: Path,
+    speed_limits: str,
+    all_way_stops: str = "none",
+    tls_cycle_s: float | None = None,
+) -> Corrections:
+    """Write ``target``: ``network_file`` (read as ``net``, sumolib) with the corrections, by
+    one netconvert call; nothing is written when no correction changes anything. Used here and
+    by the last pass of :func:`rhcsumo.network.osm.build_network`."""
     from rhcsumo.network.junctions import all_way_stop_nodes, net_nodes, nodes_xml
-    from rhcsumo.network.osm import _netconvert_env, _read_net, netconvert_error
+    from rhcsumo.network.osm import _netconvert_env, netconvert_error
     from rhcsumo.network.speeds import net_edges, speed_patch, sumo_typemap, type_speeds
     from rhcsumo.sim.sumo_home import sumo_binary
 
-    net = _read_net(network_file, network_file)
     edges = speed_patch(net_edges(net), type_speeds(sumo_typemap()), speed_limits)
-    stops = all_way_stop_nodes(net_nodes(net)) if all_way_stops == "minor" else []
-    with tempfile.TemporaryDirectory(prefix=".patch-", dir=target.parent) as tmp:
+    stops = tuple(all_way_stop_nodes(net_nodes(net))) if all_way_stops == "minor" else ()
+    options: list[str] = []
+    files: dict[str, str] = {}
+    if edges.edges:
+        files["speeds.edg.xml"] = edges.patch_xml()
+        options += ["--edge-files", "speeds.edg.xml"]
+    if stops:
+        files["stops.nod.xml"] = nodes_xml(list(stops))
+        options += ["--node-files", "stops.nod.xml"]
+    if tls_cycle_s is not None:
+        options += ["--tls.rebuild", "--tls.cycle.time", f"{tls_cycle_s:g}"]
+    if not options:
+        return Corrections(edges, stops, ())
+    with tempfile.TemporaryDirectory(prefix=".patch-", dir=Path(target).parent) as tmp:
         work = Path(tmp)
-        argv = [sumo_binary("netconvert"), "--sumo-net-file", str(network_file.resolve())]
-        if edges.edges:
-            (work / "speeds.edg.xml").write_text(edges.patch_xml(), encoding="utf-8")
-            argv += ["--edge-files", "speeds.edg.xml"]
-        if stops:
-            (work / "stops.nod.xml").write_text(nodes_xml(stops), encoding="utf-8")
-            argv += ["--node-files", "stops.nod.xml"]
-        if tls_cycle_s is not None:
-            argv += ["--tls.rebuild", "--tls.cycle.time", f"{tls_cycle_s:g}"]
-        argv += ["--output-file", "patched.net.xml.gz"]
+        for name, text in files.items():
+            (work / name).write_text(text, encoding="utf-8")
+        argv = [sumo_binary("netconvert"), "--sumo-net-file", str(Path(network_file).resolve())]
+        argv += [*options, "--output-file", "patched.net.xml.gz"]
         done = subprocess.run(
             argv, cwd=work, env=_netconvert_env(), capture_output=True, text=True, check=False
         )
@@ -85,12 +128,5 @@ def _build(
                 f"{network_file}: applying the plant's corrections failed: {message}"
             )
         os.replace(work / "patched.net.xml.gz", target)
-    log.info(
-        "network %s: speed limits %s on %d edges, %d all-way stops, light cycles %s -> %s",
-        network_file.name,
-        speed_limits,
-        len(edges.edges),
-        len(stops),
-        "as built" if tls_cycle_s is None else f"{tls_cycle_s:g} s",
-        target,
-    )
+    shown = ("netconvert", "--sumo-net-file", Path(network_file).name, *options)
+    return Corrections(edges, stops, (*shown, "--output-file", Path(target).name))

@@ -125,22 +125,6 @@ class MovingSpeed:
     def hours(self) -> list[int]:
         return sorted({hour for _, hour in self.seconds})
 
-    def as_dict(self) -> dict[str, Any]:
-        """Plain lists, for a JSON file: ``[[state, hour, metres, seconds], ...]``."""
-        return {
-            "intervals": [
-                [s, h, self.metres[(s, h)], self.seconds[(s, h)]] for s, h in sorted(self.seconds)
-            ]
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> MovingSpeed:
-        out = cls()
-        for state, hour, metres, seconds in data.get("intervals", []):
-            out.metres[(state, int(hour))] = float(metres)
-            out.seconds[(state, int(hour))] = float(seconds)
-        return out
-
 
 def traced_moving_speed(
     records: pd.DataFrame,
@@ -191,18 +175,26 @@ def quartiles(values: np.ndarray) -> dict[str, float]:
     return {"p25": float(p25), "p50": float(p50), "p75": float(p75)}
 
 
-def _ride_figures(rides: pd.DataFrame, prefix: str = "") -> dict[str, float]:
-    out: dict[str, float] = {f"{prefix}rides": len(rides)}
-    for column, name in (
-        ("time_ratio", "ride_time_ratio"),
-        ("distance_ratio", "ride_distance_ratio"),
-    ):
-        q = quartiles(rides[column].to_numpy(float))
-        out.update({f"{prefix}{name}_{k}": v for k, v in q.items()})
-    out[f"{prefix}ride_speed_kmh_p50"] = quartiles(rides["sumo_speed_kmh"].to_numpy(float))["p50"]
-    out[f"{prefix}trace_ride_speed_kmh_p50"] = quartiles(rides["trace_speed_kmh"].to_numpy(float))[
-        "p50"
-    ]
+def ride_figures(rides: pd.DataFrame) -> dict[str, Any]:
+    """Of rides (:data:`RIDE_COLUMNS`): their number, the quartiles of the ride-time and
+    ride-distance ratios, and the median ride speed in SUMO and in the traces."""
+    return {
+        "rides": len(rides),
+        "time_ratio": quartiles(rides["time_ratio"].to_numpy(float)),
+        "distance_ratio": quartiles(rides["distance_ratio"].to_numpy(float)),
+        "ride_speed_kmh": quartiles(rides["sumo_speed_kmh"].to_numpy(float))["p50"],
+        "trace_ride_speed_kmh": quartiles(rides["trace_speed_kmh"].to_numpy(float))["p50"],
+    }
+
+
+def _ride_figures(rides: pd.DataFrame) -> dict[str, float]:
+    """:func:`ride_figures` as the flat keys of the summary."""
+    fig = ride_figures(rides)
+    out: dict[str, float] = {"rides": fig["rides"]}
+    for name, key in (("ride_time_ratio", "time_ratio"), ("ride_distance_ratio", "distance_ratio")):
+        out.update({f"{name}_{k}": v for k, v in fig[key].items()})
+    out["ride_speed_kmh_p50"] = fig["ride_speed_kmh"]
+    out["trace_ride_speed_kmh_p50"] = fig["trace_ride_speed_kmh"]
     return out
 
 

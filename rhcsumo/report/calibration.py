@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rhcsumo.output.plant import quartiles
+from rhcsumo.output.plant import ride_figures
 
 
 def pool_rides(rides: pd.DataFrame) -> dict[str, Any]:
@@ -20,11 +20,7 @@ def pool_rides(rides: pd.DataFrame) -> dict[str, Any]:
     def figures(frame: pd.DataFrame) -> dict[str, Any]:
         days = frame.groupby("date")["time_ratio"].median()
         return {
-            "rides": len(frame),
-            "time_ratio": quartiles(frame["time_ratio"].to_numpy(float)),
-            "distance_ratio": quartiles(frame["distance_ratio"].to_numpy(float)),
-            "ride_speed_kmh": quartiles(frame["sumo_speed_kmh"].to_numpy(float))["p50"],
-            "trace_ride_speed_kmh": quartiles(frame["trace_speed_kmh"].to_numpy(float))["p50"],
+            **ride_figures(frame),
             "day_medians": {str(k): float(v) for k, v in days.items()},
             "day_min": float(days.min()) if len(days) else float("nan"),
             "day_max": float(days.max()) if len(days) else float("nan"),

@@ -130,5 +130,8 @@ def test_the_loop_plans_on_every_matching_tick_only_when_asked():
     _, _, tables_t2 = _run(t2, ["a"], ["e0"], _requests([]), end_s=600.0)
     assert every.plans == [30.0 * k for k in range(1, 21)]
     assert t2.plans == [30.0, 300.0]
-    # the plan is measured on dispatch ticks alike
+    # the plan is measured on dispatch ticks alike: its clock restarts at 30 s and 300 s only
     assert tables_every["slots"].equals(tables_t2["slots"])
+    since = tables_every["steps"]["since_plan_s"].tolist()
+    assert since == tables_t2["steps"]["since_plan_s"].tolist()
+    assert since.count(0.0) == 2 and max(since) == 300.0

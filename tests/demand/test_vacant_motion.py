@@ -16,7 +16,6 @@ from rhcsumo.demand.vacant_motion import (
     apply_affine,
     learn_for_window,
     learn_vacant_motion,
-    path_km_per_record,
     vacant_transitions,
 )
 
@@ -46,7 +45,9 @@ def test_the_path_is_straight_lines_between_samples_not_manhattan():
             ("b", 700, 1, 0, 0),
         ]
     )
-    assert path_km_per_record(records, gap_s=600).tolist() == pytest.approx([5.0, 0, 0, 0])
+    assert history.pair_values_per_record(records, 600, ("straight_km",))[
+        0
+    ].tolist() == pytest.approx([5.0, 0, 0, 0])
     assert history.pair_km_per_record(records, 600)[0] == pytest.approx(7.0)
 
 

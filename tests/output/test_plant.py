@@ -80,8 +80,6 @@ def test_moving_speed_leaves_out_parked_intervals_and_splits_by_hour():
     assert speed.kmh("vacant") == pytest.approx(450 / 60 * 3.6)
     assert np.isnan(speed.kmh("occupied"))
     assert speed.hours() == [17, 18]
-    again = MovingSpeed.from_dict(speed.as_dict())
-    assert again.kmh("vacant", 18) == pytest.approx(18.0)
 
 
 def _records(rows: list[tuple[str, float, float, int, int]]) -> pd.DataFrame:
