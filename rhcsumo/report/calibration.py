@@ -176,14 +176,19 @@ def calibration_page(result: dict[str, Any]) -> str:
 
 
 def ride_time_figure(path: Path, rides: dict[str, pd.DataFrame]) -> None:
-    """SUMO's ride time against the traced one, one point per ride, a panel per plant."""
+    """SUMO's ride time against the traced one, one point per ride, a panel per plant (or
+    dispatcher), at most three panels a row."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(rides), figsize=(5 * len(rides), 4.6), squeeze=False)
-    for ax, (label, frame) in zip(axes[0], rides.items(), strict=True):
+    cols = min(3, len(rides))
+    rows = -(-len(rides) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 4.6 * rows), squeeze=False)
+    for ax in axes.flat[len(rides) :]:
+        ax.set_visible(False)
+    for ax, (label, frame) in zip(axes.flat, rides.items(), strict=False):
         traced, sumo = frame["trace_ride_s"] / 60, frame["sumo_ride_s"] / 60
         top = float(np.nanpercentile(np.r_[traced, sumo], 99)) if len(frame) else 1.0
         ax.scatter(traced, sumo, s=4, alpha=0.25, color="tab:blue", linewidths=0)
