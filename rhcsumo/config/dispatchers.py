@@ -62,9 +62,11 @@ class TraceCruiseDispatcherConfig(_Strict):
     """``trace-cruise``: street hails, no central dispatch, vacant taxis that move as the traced
     cabs moved when vacant. From the traces' vacant records (days of the run's day type, without
     its own date under ``history.model: leave-day-out``) it learns where a vacant cab was
-    ``move_horizon_s`` later, per local hour and origin cell of ``cell_m`` (the region, then the
+    ``move_horizon_s`` later, or where it picked up a passenger if that came sooner
+    (``until_pickup``; false learns only from cabs vacant all along, which leaves out the moves
+    that end in a hail), per local hour and origin cell of ``cell_m`` (the region, then the
     hour, where a cell has fewer than ``min_samples``). Every matching period each vacant taxi
-    not under way draws one: shorter than ``dwell_m``, it stays parked for ``move_horizon_s``;
+    not under way draws one: shorter than ``dwell_m``, it stays parked for as long as it lasted;
     else it drives to the taxi-usable edge nearest its position plus the displacement and draws
     again when it gets there. Hails as ``cruise``, within ``hail_radius_m``, also of taxis under
     way. It needs the traces (``demand.kind: trace``)."""
@@ -76,6 +78,7 @@ class TraceCruiseDispatcherConfig(_Strict):
     cell_m: float = Field(400.0, gt=0, le=100_000)
     min_samples: int = Field(30, ge=1, le=1_000_000)
     dwell_m: float = Field(50.0, ge=0, le=100_000)
+    until_pickup: bool = True
 
 
 class SumoGreedyDispatcherConfig(_Strict):

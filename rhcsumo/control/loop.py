@@ -4,6 +4,9 @@ recorder writes it down. It talks to any simulator with the adapter's methods
 
 What the loop promises every dispatcher:
 
+- **Orders are checked.** Every assignment and reposition passes the order gate
+  (:mod:`rhcsumo.control.gate`) before the simulator sees it; a bad order is refused, never
+  sent, and counted by reason.
 - **Orders are followed.** A taxi sent to a station is not offered to ``match`` until it gets
   there (the paper's assumption that vacant taxis follow the dispatch solution), unless
   ``intercept_repositioning`` (the run's, or the dispatcher's own attribute); either way
@@ -29,6 +32,7 @@ import pandas as pd
 from rhcsumo.control.clock import Clock
 from rhcsumo.control.dispatcher import Dispatcher, OpenRequest
 from rhcsumo.control.fleet import FleetSchedule
+from rhcsumo.control.gate import OrderGate
 from rhcsumo.control.rhc.bookkeeping import ForecastDemand
 from rhcsumo.output.recorder import Recorder
 from rhcsumo.output.repositions import RepositionTracker
@@ -55,7 +59,9 @@ class Controller:
 
     ``forecast`` (a :class:`rhcsumo.demand.forecast.Forecast`, optional) gives every plan tick
     its predicted r^1; ``edge_xy`` (edge id -> network x-y, optional) places a reposition's
-    target in its region (without it, taxis under way count where they are)."""
+    target in its region (without it, taxis under way count where they are);
+    ``edge_length_m`` (edge id -> metres) are the taxi-usable edges the order gate lets taxis
+    be sent to (default: ``edge_xy``'s edges, of unlimited length)."""
 
     def __init__(
         self,
@@ -70,6 +76,7 @@ class Controller:
         forecast: Any = None,
         intercept_repositioning: bool = False,
         edge_xy: Mapping[str, Any] | None = None,
+        edge_length_m: Mapping[str, float] | None = None,
     ) -> None:
         self.clock = clock
         self.partition = partition
@@ -92,7 +99,11 @@ class Controller:
         # plain tuples: the loop reads requests thousands of times, pandas rows are slow
         self.request_rows = list(requests[REQUEST_COLUMNS].itertuples(index=False, name=None))
         self.request_by_id = {row[0]: row for row in self.request_rows}
-        self.refused_under_way = 0  # assignments of taxis under way, refused
+        if edge_length_m is None:
+            edge_length_m = {edge: float("inf") for edge in self.edge_xy}
+        label = str(getattr(dispatcher, "label", type(dispatcher).__name__))
+        self.gate = OrderGate(label, recorder.taxi_ids, edge_length_m)
+        recorder.refusals = self.gate.by_reason
         self._slot = -1  # the current dispatch slot
         self._plan_s = float("nan")  # the time of its plan tick
 
@@ -181,25 +192,28 @@ class Controller:
             self._plan_s = now
         planning = plan or self.plan_every_match
         repositions = self.dispatcher.plan(now, fleet, open_requests) if planning else []
+        repositions = self.gate.check_repositions(now, fleet, repositions)
         moved = {order.taxi for order in repositions}
         # taxis under way to a station are not offered, unless interception is allowed
         excluded = moved if self.intercept_repositioning else moved | self.repositions.under_way()
         assignments = self.dispatcher.match(now, fleet, open_requests, excluded)
+        assignments = self.gate.check_assignments(
+            now,
+            fleet,
+            assignments,
+            (r.reservation_id for r in open_requests),
+            self.repositions.under_way(),
+            self.intercept_repositioning,
+        )
         index = self.recorder.taxi_index
-        refused = 0
         assigned: set[str] = set()
-        under_way = excluded - moved
         for taxi, reservation in assignments:
-            if taxi in under_way:  # the dispatcher ignored the promise: the order is refused
-                refused += 1
-                self.refused_under_way += 1
-                continue
             if self.sim.dispatch(taxi, reservation):
                 self.recorder.dispatched(taxi)
                 assigned.add(taxi)
                 self.repositions.intercepted(now, taxi, float(fleet.odometer_m[index[taxi]]))
             else:
-                refused += 1
+                self.gate.refuse(now, (taxi, reservation), "refused_by_simulator")
         for taxi, edge, pos in repositions:
             if self.sim.reposition(taxi, edge, pos):
                 i = index[taxi]
@@ -212,8 +226,7 @@ class Controller:
                     float(fleet.odometer_m[i]),
                 )
             else:
-                refused += 1
-        self.recorder.orders_refused += refused
+                self.gate.refuse(now, (taxi, edge, pos), "refused_by_simulator")
         vacant_now = self._vacant_counts(fleet, assigned, at_targets=False)
         if plan:
             self.recorder.plan(

@@ -7,7 +7,9 @@ and whose stay is over draws a transition of its local hour and place (one draw 
 order, from the dispatcher's own seeded generator):
 
 - a **stay** (a displacement shorter than ``dwell_m``, or one whose nearest taxi-usable edge is
-  the taxi's own): it stays parked and draws again ``move_horizon_s`` later;
+  the taxi's own): it stays parked and draws again when the drawn transition's duration is over
+  (``move_horizon_s``, or less for one that ended in a pickup), at the first matching tick
+  after;
 - a **move**: it is sent (a :class:`~rhcsumo.control.dispatcher.Reposition`) to the middle of
   the taxi-usable edge whose midpoint is nearest to its position plus the displacement, and
   draws again at the first matching tick it is on that edge (the loop's arrival rule,
@@ -105,7 +107,7 @@ class TraceCruiseDispatcher(CruiseDispatcher):
         if draw.size:
             xy = fleet.xy[draw]
             hour = int(now_s // 3600) % 24
-            dxy, stay, level = self.motion.draw(
+            dxy, stay, level, duration = self.motion.draw(
                 self.rng, xy, hour, self.context.partition.region_of(xy)
             )
             self.levels += np.bincount(level, minlength=4)
@@ -116,7 +118,7 @@ class TraceCruiseDispatcher(CruiseDispatcher):
                 orders.append(Reposition(fleet.ids[i], self.context.edge_ids[g], length / 2))
             self.target[draw[go]] = goal[go]
             self.ordered_s[draw[go]] = now_s
-            self.next_draw_s[draw[~go]] = now_s + self.motion.horizon_s
+            self.next_draw_s[draw[~go]] = now_s + duration[~go]
             moves = int(go.sum())
         standing = int(np.sum(vacant & (fleet.speed_mps < 0.1)))
         self.rows.append(

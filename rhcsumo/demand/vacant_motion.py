@@ -1,20 +1,28 @@
 """How the traced cabs moved while vacant, learned from the traces (pure), for ``trace-cruise``.
 
-A **transition** starts at a vacant record i of a cab (time t_i, position p_i) and ends
-``horizon_s`` (T) later: the cab's position at t_i + T, interpolated linearly between its two
-records around that time (k, k + 1 with t_k <= t_i + T < t_{k+1}). It exists only if the cab
-stayed vacant and on duty all along: records i .. k + 1 all vacant, of the same cab, no two
-consecutive ones more than ``gap_s`` apart. Its ``path_km`` is the distance along the GPS
+A **transition** starts at a vacant record i of a cab (time t_i, position p_i) and lasts the
+``horizon_s`` (T) that follow, or less if the cab picks up a passenger sooner:
+
+- **to the horizon**: it ends at the cab's position at t_i + T, interpolated linearly between its
+  two records around that time (k, k + 1 with t_k <= t_i + T < t_{k+1}); records i .. k vacant;
+- **to a pickup** (``until_pickup``, the default): if the cab's first occupied record j after i
+  comes at or before t_i + T, it ends there, at p_j, after t_j - t_i. Learned only from cabs
+  that stayed vacant for all of T, the motion would leave out every move that ended in a hail,
+  and with them the moves towards where passengers are (a survivor bias);
+- without ``until_pickup`` a transition needs the cab vacant through k + 1, as before.
+
+Either way the cab must stay on duty: the records from i to the end are of the same cab, no
+two consecutive ones more than ``gap_s`` apart. Its ``path_km`` is the distance along the GPS
 samples (straight lines between consecutive records,
-:func:`rhcsumo.demand.history.pair_values_per_record`) from p_i to the interpolated end, its
-displacement the straight line from p_i to the end.
+:func:`rhcsumo.demand.history.pair_values_per_record`) from p_i to the end, its displacement
+the straight line from p_i to the end, its ``duration_s`` T or the time to the pickup.
 
 The **model** (:class:`VacantMotion`) keeps every transition's displacement (network metres)
-with its origin's local hour, cell (a square grid of ``cell_m`` over the origins, in network
-x-y) and region. A draw for a taxi at x-y in local hour h picks one transition uniformly from
-the first pool that has at least ``min_samples`` of them: (h, the taxi's cell), then
-(h, its region), then (h), then every transition. A drawn displacement shorter than
-``dwell_m`` means the taxi stays where it is for T.
+and duration with its origin's local hour, cell (a square grid of ``cell_m`` over the origins,
+in network x-y) and region. A draw for a taxi at x-y in local hour h picks one transition
+uniformly from the first pool that has at least ``min_samples`` of them: (h, the taxi's cell),
+then (h, its region), then (h), then every transition. A drawn displacement shorter than
+``dwell_m`` means the taxi stays where it is for the transition's duration.
 
 Distances along the GPS samples are straight lines in a local plane: x = lon * km per degree of
 longitude, y = lat * km per degree of latitude at San Francisco's latitude
@@ -44,13 +52,15 @@ def _same_taxi(records: pd.DataFrame) -> np.ndarray:
 @dataclass(frozen=True)
 class Transitions:
     """One row per transition (module doc): ``origin`` (record index), ``time`` (Unix s of the
-    origin), ``lonlat0`` and ``lonlat1`` ((m, 2), start and end) and ``path_km``."""
+    origin), ``lonlat0`` and ``lonlat1`` ((m, 2), start and end), ``path_km`` and
+    ``duration_s``."""
 
     origin: np.ndarray
     time: np.ndarray
     lonlat0: np.ndarray
     lonlat1: np.ndarray
     path_km: np.ndarray
+    duration_s: np.ndarray
 
     def __len__(self) -> int:
         return int(self.origin.size)
@@ -63,7 +73,14 @@ class Transitions:
             self.lonlat0[mask],
             self.lonlat1[mask],
             self.path_km[mask],
+            self.duration_s[mask],
         )
+
+
+def _empty_transitions() -> Transitions:
+    empty = np.zeros((0, 2))
+    ints = np.zeros(0, np.int64)
+    return Transitions(ints, ints.copy(), empty, empty.copy(), np.zeros(0), np.zeros(0))
 
 
 def vacant_transitions(
@@ -71,45 +88,68 @@ def vacant_transitions(
     horizon_s: float,
     gap_s: float = history.DEFAULT_GAP_S,
     origins: np.ndarray | None = None,
+    until_pickup: bool = True,
 ) -> Transitions:
     """Every transition of ``records`` (sorted by taxi, then time) over ``horizon_s`` (module
     doc), from the vacant records where ``origins`` (a boolean mask, default all) is true."""
     if not horizon_s > 0:
         raise ValueError(f"horizon_s must be > 0 (got {horizon_s})")
     m = len(records)
-    time = records["time"].to_numpy().astype(np.int64)
-    occupied = records["occupied"].to_numpy()
-    lonlat = np.column_stack([records["lon"].to_numpy(), records["lat"].to_numpy()])
     if m < 2:
-        empty = np.zeros((0, 2))
-        return Transitions(np.zeros(0, np.int64), np.zeros(0, np.int64), empty, empty, np.zeros(0))
+        return _empty_transitions()
+    time = records["time"].to_numpy().astype(np.int64)
+    occupied = records["occupied"].to_numpy() != 0
+    lonlat = np.column_stack([records["lon"].to_numpy(), records["lat"].to_numpy()])
     codes = records["taxi"].cat.codes.to_numpy().astype(np.int64)
-    # a pair (j, j + 1) a transition may cross: same cab, no gap, vacant at both ends
-    good = (
-        _same_taxi(records) & (np.diff(time) <= gap_s) & (occupied[:-1] == 0) & (occupied[1:] == 0)
-    )
+    on_duty = _same_taxi(records) & (np.diff(time) <= gap_s)  # pair (j, j + 1): same cab, no gap
+    good = on_duty & ~occupied[:-1] & ~occupied[1:]  # ... and vacant at both ends
     bad_before = np.concatenate([[0], np.cumsum(~good)])  # bad pairs among 0 .. j - 1
     (km,) = history.pair_values_per_record(records, gap_s, ("straight_km",))
     km_before = np.concatenate([[0.0], np.cumsum(km)])
-    candidates = (
-        np.flatnonzero(occupied == 0)
-        if origins is None
-        else np.flatnonzero((occupied == 0) & np.asarray(origins, dtype=bool))
-    )
+    wanted = np.ones(m, dtype=bool) if origins is None else np.asarray(origins, dtype=bool)
+    candidates = np.flatnonzero(~occupied & wanted)
     span = int(time.max() - time.min()) + int(np.ceil(horizon_s)) + 2
     key = codes * span + (time - time.min())  # sorted: by taxi, then time
     end_s = time[candidates] + float(horizon_s)
     k = np.searchsorted(key, codes[candidates] * span + (np.floor(end_s) - time.min()), "right") - 1
     # k: the last record at or before the end time (same cab, as key is sorted and k >= i)
-    ok = k + 1 < m
     k1 = np.minimum(k + 1, m - 1)
-    ok &= codes[k1] == codes[candidates]
-    ok &= bad_before[k1] - bad_before[candidates] == 0  # pairs i .. k all good
-    i, k, k1, end_s = candidates[ok], k[ok], k1[ok], end_s[ok]
-    frac = (end_s - time[k]) / (time[k1] - time[k])
-    end = lonlat[k] + frac[:, None] * (lonlat[k1] - lonlat[k])
-    path = km_before[k] - km_before[i] + frac * km[k]
-    return Transitions(i, time[i], lonlat[i], end, path)
+    ok = (k + 1 < m) & (codes[k1] == codes[candidates])
+    if until_pickup:
+        # the first occupied record after each record (m where none)
+        first_occupied = np.where(occupied, np.arange(m), m)
+        first_occupied = np.minimum.accumulate(first_occupied[::-1])[::-1]
+        j = first_occupied[np.minimum(candidates + 1, m - 1)]
+        j = np.where(candidates + 1 < m, j, m)
+        jc = np.minimum(j, m - 1)
+        # to a pickup: j no later than the horizon, pairs i .. j - 2 vacant, j - 1 to j on duty
+        picked = (j <= k) & (j < m) & (codes[jc] == codes[candidates])
+        picked &= bad_before[np.maximum(jc - 1, 0)] - bad_before[candidates] == 0
+        picked &= on_duty[np.maximum(jc - 1, 0)]
+        # to the horizon: records i .. k vacant (no pickup by then), k to k + 1 on duty
+        ok &= (j > k) & (bad_before[k] - bad_before[candidates] == 0)
+        ok &= on_duty[np.minimum(k, m - 2)]
+    else:
+        picked = np.zeros(len(candidates), dtype=bool)
+        j = np.zeros(len(candidates), dtype=np.int64)
+        ok &= bad_before[k1] - bad_before[candidates] == 0  # pairs i .. k all good
+    i, kk, kk1, end = candidates[ok], k[ok], k1[ok], end_s[ok]
+    frac = (end - time[kk]) / (time[kk1] - time[kk])
+    horizon_end = lonlat[kk] + frac[:, None] * (lonlat[kk1] - lonlat[kk])
+    horizon_path = km_before[kk] - km_before[i] + frac * km[kk]
+    ip, jp = candidates[picked], j[picked]
+    origin = np.concatenate([i, ip])
+    order = np.argsort(origin, kind="stable")
+    return Transitions(
+        origin[order],
+        time[origin][order],
+        lonlat[origin][order],
+        np.concatenate([horizon_end, lonlat[jp]])[order],
+        np.concatenate([horizon_path, km_before[jp] - km_before[ip]])[order],
+        np.concatenate([np.full(i.size, float(horizon_s)), (time[jp] - time[ip]).astype(float)])[
+            order
+        ],
+    )
 
 
 def affine_lonlat_to_xy(lonlat: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -156,7 +196,8 @@ class VacantMotion:
     """The learned vacant movement (module doc). ``dxy`` (m, 2) are the transitions'
     displacements in network metres, ``hour``, ``cell`` and ``region`` their origins' local hour,
     cell (``-1`` outside the grid) and region (``-1`` outside), ``path_km`` their km along the
-    GPS samples; the grid starts at ``grid_origin`` with ``grid_shape`` (columns, rows)."""
+    GPS samples and ``duration_s`` how long each lasted; the grid starts at ``grid_origin``
+    with ``grid_shape`` (columns, rows)."""
 
     horizon_s: float
     cell_m: float
@@ -167,6 +208,7 @@ class VacantMotion:
     cell: np.ndarray
     region: np.ndarray
     path_km: np.ndarray
+    duration_s: np.ndarray
     grid_origin: tuple[float, float]
     grid_shape: tuple[int, int]
     n_regions: int
@@ -206,11 +248,11 @@ class VacantMotion:
 
     def draw(
         self, rng: np.random.Generator, xy: np.ndarray, hour: int, region: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """For taxis at network ``xy`` (k, 2) in ``region`` (k,) at local ``hour``: a drawn
-        displacement each (k, 2), whether it is a stay (shorter than ``dwell_m``) and the level
-        of the pool it came from (0 cell, 1 region, 2 hour, 3 all). One uniform number per taxi
-        from ``rng``, in the given order."""
+        displacement each (k, 2), whether it is a stay (shorter than ``dwell_m``), the level
+        of the pool it came from (0 cell, 1 region, 2 hour, 3 all) and its duration (s). One
+        uniform number per taxi from ``rng``, in the given order."""
         k = len(np.asarray(xy).reshape(-1, 2))
         u = rng.random(k)
         level = np.full(k, len(self._levels) - 1, dtype=np.int64)
@@ -226,7 +268,8 @@ class VacantMotion:
             level[use] = lvl
             chosen |= use
         dxy = self.dxy[pick]
-        return dxy, np.hypot(dxy[:, 0], dxy[:, 1]) < self.dwell_m, level
+        stay = np.hypot(dxy[:, 0], dxy[:, 1]) < self.dwell_m
+        return dxy, stay, level, self.duration_s[pick]
 
 
 def learn_vacant_motion(
@@ -261,6 +304,7 @@ def learn_vacant_motion(
         cell=grid_cell(xy0, origin, (cols, rows), cell_m),
         region=np.asarray(region_of_xy(xy0), dtype=np.int64),
         path_km=np.asarray(transitions.path_km, dtype=float),
+        duration_s=np.asarray(transitions.duration_s, dtype=float),
         grid_origin=origin,
         grid_shape=(cols, rows),
         n_regions=int(n_regions),
@@ -284,6 +328,7 @@ def learn_for_window(
     gap_s: float = history.DEFAULT_GAP_S,
     held_out: bool = False,
     exclude_dates: list[str] | None = None,
+    until_pickup: bool = True,
 ) -> VacantMotion:
     """The vacant movement a run of ``date``'s window [begin_s, end_s] (seconds since local
     midnight) draws from: transitions whose origin is in the network's lon/lat box
@@ -304,7 +349,7 @@ def learn_for_window(
     lonlat = np.column_stack([records["lon"].to_numpy(), records["lat"].to_numpy()])
     origins = np.isin(day, used) & np.isin((local % history.SECONDS_PER_DAY) // 3600, hours)
     origins[origins] = geo.in_boundary(lonlat[origins])
-    found = vacant_transitions(records, horizon_s, gap_s, origins)
+    found = vacant_transitions(records, horizon_s, gap_s, origins, until_pickup)
     inside = geo.in_boundary(found.lonlat1) if len(found) else np.zeros(0, dtype=bool)
     kept = found.subset(inside)
     if len(kept) == 0:
@@ -318,6 +363,7 @@ def learn_for_window(
         "days": int(used.size),
         "transitions": len(kept),
         "transitions_leaving_area": int((~inside).sum()),
+        "transitions_to_pickup": int(np.sum(kept.duration_s < horizon_s)),
     }
     return learn_vacant_motion(
         kept,
@@ -361,6 +407,7 @@ def motions_for_run(
                 gap_s=cfg.gap_s,
                 held_out=cfg.model == "leave-day-out",
                 exclude_dates=cfg.exclude_dates,
+                until_pickup=d.until_pickup,
             )
         except ValueError as exc:
             raise TraceError(f"dispatcher {dispatcher_label(d)}: {exc}") from None

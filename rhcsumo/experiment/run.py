@@ -220,6 +220,9 @@ def _simulate(
             forecast=inputs.forecast,
             intercept_repositioning=scenario.dispatch.intercept_repositioning,
             edge_xy=dict(zip(inputs.network.edge_ids, inputs.network.edge_mid_xy, strict=True)),
+            edge_length_m=dict(
+                zip(inputs.network.edge_ids, inputs.network.edge_length_m.tolist(), strict=True)
+            ),
         )
         controller.run(progress)
 
@@ -298,7 +301,7 @@ def _results(run_dir: Path, run: _Run) -> dict[str, Any]:
             tables,
             len(run.inputs.taxi_ids),
             run.sim.teleports,
-            run.recorder.orders_refused,
+            run.recorder.refusals,
             "tripinfo" if "--mesosim" in (run.command or []) else "odometer",
             (run.recorder.moving.speed, run.inputs.traced_moving),
         )

@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import resource
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -76,9 +77,14 @@ class Recorder:
         self.abandoned_assigned = 0
         self.resource_rows: list[dict[str, float]] = []
         self.abandoned = 0
-        self.orders_refused = 0
+        # orders refused, by reason: the loop's order gate counts into it (control/gate.py)
+        self.refusals: Counter[str] = Counter()
         self.moving = TickMoving()  # the taxis' moving speeds, for the plant check
         self.wall_start = time.perf_counter()
+
+    @property
+    def orders_refused(self) -> int:
+        return int(sum(self.refusals.values()))
 
     def state_changed(self, fleet: FleetSnapshot) -> bool:
         """Whether any taxi's state differs from the previous snapshot's."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +53,7 @@ def write_tables(
     tables: dict[str, Any],
     n_taxis: int,
     teleports: int,
-    orders_refused: int,
+    refusals: Mapping[str, int],
     distances: str = "odometer",
     moving: tuple[Any, Any] = (None, None),
 ) -> dict[str, Any]:
@@ -82,7 +83,7 @@ def write_tables(
     for name, frame in tables.items():
         write_parquet(run_dir / f"{name}.parquet", frame)
     return {
-        **summarize(tables, tripinfo, n_taxis, teleports, orders_refused),
+        **summarize(tables, tripinfo, n_taxis, teleports, refusals),
         **plant_summary(rides, *moving),
     }
 

@@ -3,6 +3,7 @@ SUMO's tripinfo, and the keys that depend on the machine's clock instead."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -10,6 +11,21 @@ import pandas as pd
 
 from rhcsumo.output.metrics import mismatch_summary, space_mean_speed, wait_statistics
 from rhcsumo.output.repositions import reposition_summary
+
+# Why an order was refused, in the order the loop's order gate (rhcsumo.control.gate) checks
+# them; the simulator's own refusals last.
+REFUSAL_REASONS = (
+    "malformed",
+    "unknown_taxi",
+    "second_order",
+    "taxi_not_vacant",
+    "under_way",
+    "unknown_edge",
+    "position_not_finite",
+    "position_outside_edge",
+    "reservation_not_open",
+    "refused_by_simulator",
+)
 
 # Summary keys that depend on the machine and the clock, not on the scenario and seed.
 WALL_CLOCK_KEYS = (
@@ -35,9 +51,10 @@ def summarize(
     tripinfo: dict[str, Any],
     n_taxis: int,
     teleports: int,
-    orders_refused: int,
+    refusals: Mapping[str, int],
 ) -> dict[str, Any]:
-    """The scenario-determined metrics of a run (no wall-clock values)."""
+    """The scenario-determined metrics of a run (no wall-clock values). ``refusals`` are the
+    orders refused, by reason (:mod:`rhcsumo.control.gate`)."""
     requests, taxis, slots = tables["requests"], tables["taxis"], tables["slots"]
     outcome = requests["outcome"]
     served = int(outcome.isin(["onboard", "delivered"]).sum())
@@ -88,7 +105,8 @@ def summarize(
         **vacant_hours(tables["steps"], km["vacant_km"]),
         **in_service_statistics(tables["steps"]),
         "teleports": teleports,
-        "orders_refused": orders_refused,
+        "orders_refused": int(sum(refusals.values())),
+        "orders_refused_by_reason": {r: int(refusals.get(r, 0)) for r in REFUSAL_REASONS},
     }
     if "repositions" in tables:
         summary.update(reposition_summary(tables["repositions"]))

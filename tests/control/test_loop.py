@@ -92,6 +92,7 @@ def _run(
         forecast=forecast,
         intercept_repositioning=intercept,
         edge_xy=dict(zip(EDGES, EDGE_XY, strict=True)),
+        edge_length_m=dict.fromkeys(EDGES, 100.0),
     ).run()
     return sim, recorder, recorder.tables(PARTITION.n, 300.0)
 
@@ -188,7 +189,7 @@ def test_a_taxi_under_way_is_not_matched_until_it_reaches_its_station():
     sim, rec, tables = _run(d, ["a"], ["e0"], _requests([(40.0, 5, 2)]))
     assert dict(seen)[60.0] == {"a"} and dict(seen)[150.0] == set()
     assert [a.time_s for a in sim.arrivals] == [120.0]
-    assert rec.orders_refused == 1  # the assignment at 60 s
+    assert rec.refusals == {"under_way": 1}  # the assignment at 60 s
     order = tables["repositions"].iloc[0]
     assert order["outcome"] == "arrived" and order["ended_s"] == 120.0
     assert order["km"] == pytest.approx(0.9)
@@ -197,7 +198,7 @@ def test_a_taxi_under_way_is_not_matched_until_it_reaches_its_station():
     assert steps.loc[60.0, "under_way"] == 1 and steps.loc[150.0, "under_way"] == 0
 
 
-def test_orders_the_simulator_refuses_are_counted():
+def test_orders_refused_are_counted_by_reason():
     context = _context(["a", "b", "late"], ["e0", "e1", "e2"])
     d = Scripted(
         context,
@@ -212,6 +213,9 @@ def test_orders_the_simulator_refuses_are_counted():
         _requests([(10.0, 3, 4)]),
         depart_s=[0.0, 0.0, 500.0],
     )
+    # the gate refuses them all before the simulator sees them: late is not in service yet,
+    # nowhere is no edge, r0 is no longer open at 60 s, no-such-reservation never was
+    assert rec.refusals == {"taxi_not_vacant": 1, "unknown_edge": 1, "reservation_not_open": 2}
     assert rec.orders_refused == 4
 
 

@@ -27,6 +27,7 @@ def _motion(dxy: list[tuple[float, float]], horizon_s: float = 60.0) -> VacantMo
         cell=np.zeros(n, np.int64),
         region=np.zeros(n, np.int64),
         path_km=np.full(n, 0.3),
+        duration_s=np.full(n, horizon_s),
         grid_origin=(-100.0, -100.0),
         grid_shape=(1, 1),
         n_regions=2,
@@ -62,6 +63,18 @@ def test_a_taxi_moves_as_drawn_draws_again_on_arrival_and_stays_for_the_horizon(
     assert summary["trace_cruise_vacant_taxi_hours"] == pytest.approx(10 * 30 / 3600)
     assert summary["trace_cruise_draws_by_pool"] == {"cell": 7, "region": 0, "hour": 0, "all": 0}
     assert summary["hails_total"] == 0 and summary["trace_cruise_model_transitions"] == 1
+
+
+def test_a_stay_lasts_as_long_as_the_drawn_transition():
+    # horizon 120 s, but the cab it was learned from picked up a passenger after 40 s: the taxi
+    # stays until the first matching tick 40 s on (at 30, 90, 150, ...), not 120 s
+    motion = _motion([(0.0, 0.0)], horizon_s=120.0)
+    motion.duration_s[:] = 40.0
+    dispatcher = TraceCruiseDispatcher(_context(["a"], ["e0"]), motion, 200.0)
+    _run(dispatcher, ["a"], ["e0"], _requests([]), end_s=300.0)
+    steps = dispatcher.tables()["trace_cruise_steps"]
+    assert steps.loc[steps["draws"] > 0, "time_s"].tolist() == [30.0, 90.0, 150.0, 210.0, 270.0]
+    assert steps["moves"].sum() == 0
 
 
 def test_a_taxi_near_an_open_request_draws_nothing_and_is_hailed():

@@ -51,23 +51,53 @@ def test_the_path_is_straight_lines_between_samples_not_manhattan():
     assert history.pair_km_per_record(records, 600)[0] == pytest.approx(7.0)
 
 
-def test_a_transition_ends_interpolated_at_the_horizon_while_the_cab_stays_vacant():
+def test_a_transition_ends_at_the_horizon_or_at_a_pickup_while_the_cab_is_on_duty():
     # a drives east one step a minute; at 180 s it picks up a passenger
     records = _records(
         [("a", 60 * k, DLON * k, 37.8, 1 if k == 3 else 0) for k in range(5)]
         + [("b", 0, 0.0, 37.8, 0), ("b", 60, DLON, 37.8, 0), ("b", 900, 2 * DLON, 37.8, 0)]
     )
     found = vacant_transitions(records, horizon_s=90.0, gap_s=600)
-    # a's record 0: ends at 90 s, halfway from record 1 to 2 (1.5 steps); record 1 would end at
-    # 150 s, between record 2 and the occupied record 3: not a transition; records 2 (the
-    # pair 2-3 ends occupied), 3 (occupied) and 4 (the last) start none; b's first would
-    # cross a gap
-    assert found.origin.tolist() == [0]
-    assert found.lonlat1[0].tolist() == pytest.approx([1.5 * DLON, 37.8])
-    assert found.path_km.tolist() == pytest.approx([1.5 * STEP_KM])
-    assert len(vacant_transitions(records, 90.0, 600, origins=np.arange(8) != 0)) == 0
+    # a's record 0 ends at 90 s, halfway from record 1 to 2 (1.5 steps); record 1 at 150 s,
+    # halfway from record 2 to the occupied record 3 (still vacant then); record 2's horizon
+    # (270 s) comes after the pickup at 180 s: it ends there, after 60 s. Record 3 (occupied)
+    # and a's last start none; b's would cross a gap
+    assert found.origin.tolist() == [0, 1, 2]
+    assert found.lonlat1[:, 0].tolist() == pytest.approx([1.5 * DLON, 2.5 * DLON, 3 * DLON])
+    assert found.path_km.tolist() == pytest.approx([1.5 * STEP_KM, 1.5 * STEP_KM, STEP_KM])
+    assert found.duration_s.tolist() == pytest.approx([90.0, 90.0, 60.0])
+    # only from cabs that stayed vacant through the record after the horizon: record 0 alone
+    vacant_only = vacant_transitions(records, 90.0, 600, until_pickup=False)
+    assert vacant_only.origin.tolist() == [0]
+    assert vacant_only.duration_s.tolist() == [90.0]
+    assert vacant_transitions(records, 90.0, 600, origins=np.arange(8) != 0).origin.tolist() == [
+        1,
+        2,
+    ]
+    assert len(vacant_transitions(records, 90.0, 600, np.arange(8) != 0, until_pickup=False)) == 0
     with pytest.raises(ValueError, match="horizon_s must be > 0"):
         vacant_transitions(records, 0.0)
+
+
+def test_a_pickup_after_a_gap_or_by_another_cab_ends_no_transition():
+    # c: vacant at 0 and 60, then its next record (occupied) only after a gap; d: vacant at 0
+    # and its only other record is occupied 30 s later; e: occupied first, then vacant
+    records = _records(
+        [
+            ("c", 0, 0.0, 37.8, 0),
+            ("c", 60, DLON, 37.8, 0),
+            ("c", 1000, 2 * DLON, 37.8, 1),
+            ("d", 0, 0.0, 37.8, 0),
+            ("d", 30, DLON, 37.8, 1),
+            ("e", 0, 0.0, 37.8, 1),
+            ("e", 20, DLON, 37.8, 0),
+        ]
+    )
+    found = vacant_transitions(records, horizon_s=120.0, gap_s=600)
+    # c's pickup lies beyond the gap; d's comes after 30 s; e's vacant record is its last
+    assert found.origin.tolist() == [3]
+    assert found.duration_s.tolist() == [30.0]
+    assert found.path_km.tolist() == pytest.approx([STEP_KM])
 
 
 def test_an_affine_map_is_recovered_exactly():
@@ -81,7 +111,12 @@ def test_an_affine_map_is_recovered_exactly():
 def _transitions(origins: list[tuple[float, float]], ends: list[tuple[float, float]], time: int):
     n = len(origins)
     return Transitions(
-        np.arange(n), np.full(n, time, np.int64), np.array(origins), np.array(ends), np.ones(n)
+        np.arange(n),
+        np.full(n, time, np.int64),
+        np.array(origins),
+        np.array(ends),
+        np.ones(n),
+        np.full(n, 120.0),
     )
 
 
@@ -103,12 +138,12 @@ def test_a_draw_uses_the_cell_then_the_region_then_the_hour_then_everything():
     )
     assert motion.grid_shape == (2, 1) and motion.cell.tolist() == [0, 0, 0, 0, 1]
     xy = np.array([[500.0, 500.0], [1500.0, 500.0], [5000.0, 0.0]])
-    dxy, stay, level = motion.draw(np.random.default_rng(0), xy, 17, np.zeros(3, np.int64))
+    dxy, stay, level, _ = motion.draw(np.random.default_rng(0), xy, 17, np.zeros(3, np.int64))
     # cell 0 has 4 >= 2; cell 1 only 1: its region's 5; outside the grid: the region too
     assert level.tolist() == [0, 1, 1]
     assert dxy[0].tolist() == pytest.approx([500.0, 0.0]) and not stay[0]
     # at 18:00 nothing was learned: every transition
-    _, _, level = motion.draw(np.random.default_rng(0), xy, 18, np.zeros(3, np.int64))
+    _, _, level, _ = motion.draw(np.random.default_rng(0), xy, 18, np.zeros(3, np.int64))
     assert level.tolist() == [3, 3, 3]
     # the same seed, the same draws; stays are the short ones
     many = np.repeat(xy[1:2], 200, axis=0)
@@ -165,7 +200,12 @@ def test_a_run_learns_from_its_day_type_and_hours_without_its_own_date_when_held
     # a cab's 4 records give 2 transitions of 60 s (one ending on the last record needs the
     # record after it); 'out' has 3 from inside the box, the third ending outside it
     held = learn(held_out=True)
-    assert held.counts == {"days": 1, "transitions": 2 + 2, "transitions_leaving_area": 1}
+    assert held.counts == {
+        "days": 1,
+        "transitions": 2 + 2,
+        "transitions_leaving_area": 1,
+        "transitions_to_pickup": 0,
+    }
     assert sorted(held.dxy[:, 0].tolist()) == pytest.approx([10.0] * 2 + [250.0] * 2)
     assert learn().counts["transitions"] == 2 + 2 + 2
     assert learn(exclude_dates=["2008-05-21"]).counts["days"] == 1
