@@ -85,3 +85,8 @@ class TracesMissingError(TraceError):
     """The traces a step needs are not there (no ``history.traces`` folder, or no trace file in
     it); the message names the folder and how to get the traces. A run catches it to skip only
     what needs the traces."""
+
+
+class DispatcherError(RhcsumoError):
+    """A dispatcher's own code raised (an exception or ``SystemExit``) in a call of the loop's;
+    the message names the dispatcher, its file and line, and the call."""

@@ -167,6 +167,12 @@ def check_unique_labels(dispatchers: list[Any]) -> None:
         )
 
 
+def _raised(exc: BaseException) -> str:
+    if isinstance(exc, SystemExit):
+        return f"it called sys.exit({exc.code!r})"
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"  # one line
+
+
 def import_class(spec: str) -> type:
     """The class named by ``package.module:ClassName`` or ``/path/to/file.py:ClassName``;
     ValueError with what is wrong otherwise."""
@@ -190,14 +196,18 @@ def import_class(spec: str) -> type:
             sys.modules[module_name] = module
             try:
                 loader_spec.loader.exec_module(module)
-            except Exception as exc:
+            except (Exception, SystemExit) as exc:  # a module that exits is a failed import
                 del sys.modules[module_name]
-                raise ValueError(f"class {spec!r}: importing {path} failed: {exc}") from None
+                raise ValueError(
+                    f"class {spec!r}: importing {path} failed: {_raised(exc)}"
+                ) from None
     else:
         try:
             module = importlib.import_module(where)
-        except Exception as exc:
-            raise ValueError(f"class {spec!r}: cannot import module {where!r}: {exc}") from None
+        except (Exception, SystemExit) as exc:
+            raise ValueError(
+                f"class {spec!r}: cannot import module {where!r}: {_raised(exc)}"
+            ) from None
     cls = getattr(module, name, None)
     if not isinstance(cls, type):
         raise ValueError(f"class {spec!r}: module {where!r} has no class {name!r}")

@@ -33,6 +33,7 @@ from rhcsumo.control.clock import Clock
 from rhcsumo.control.dispatcher import Dispatcher, OpenRequest
 from rhcsumo.control.fleet import FleetSchedule
 from rhcsumo.control.gate import OrderGate
+from rhcsumo.control.guarded import guarded_call
 from rhcsumo.control.rhc.bookkeeping import ForecastDemand
 from rhcsumo.output.recorder import Recorder
 from rhcsumo.output.repositions import RepositionTracker
@@ -101,8 +102,8 @@ class Controller:
         self.request_by_id = {row[0]: row for row in self.request_rows}
         if edge_length_m is None:
             edge_length_m = {edge: float("inf") for edge in self.edge_xy}
-        label = str(getattr(dispatcher, "label", type(dispatcher).__name__))
-        self.gate = OrderGate(label, recorder.taxi_ids, edge_length_m)
+        self.label = str(getattr(dispatcher, "label", type(dispatcher).__name__))
+        self.gate = OrderGate(self.label, recorder.taxi_ids, edge_length_m)
         recorder.refusals = self.gate.by_reason
         self._slot = -1  # the current dispatch slot
         self._plan_s = float("nan")  # the time of its plan tick
@@ -191,12 +192,18 @@ class Controller:
         if plan:
             self._plan_s = now
         planning = plan or self.plan_every_match
-        repositions = self.dispatcher.plan(now, fleet, open_requests) if planning else []
+        repositions = (
+            self._call("plan", now, self.dispatcher.plan, now, fleet, open_requests)
+            if planning
+            else []
+        )
         repositions = self.gate.check_repositions(now, fleet, repositions)
         moved = {order.taxi for order in repositions}
         # taxis under way to a station are not offered, unless interception is allowed
         excluded = moved if self.intercept_repositioning else moved | self.repositions.under_way()
-        assignments = self.dispatcher.match(now, fleet, open_requests, excluded)
+        assignments = self._call(
+            "match", now, self.dispatcher.match, now, fleet, open_requests, excluded
+        )
         assignments = self.gate.check_assignments(
             now,
             fleet,
@@ -251,6 +258,10 @@ class Controller:
             vacant_by_region=vacant_now,
             under_way=int(self.repositions.active.sum()),
         )
+
+    def _call(self, name: str, now: float, fn: Callable[..., Any], *args: Any) -> Any:
+        """A call of the dispatcher's, guarded (:mod:`rhcsumo.control.guarded`)."""
+        return guarded_call(self.label, self.dispatcher, f"{name} at {now:.0f} s", fn, *args)
 
     def _region_of_edge(self, edge: str) -> int:
         xy = self.edge_xy.get(edge)

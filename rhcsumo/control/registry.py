@@ -18,7 +18,8 @@ from rhcsumo.config.dispatchers import (
 )
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.control.dispatcher import DispatchContext, Dispatcher
-from rhcsumo.errors import ConfigError
+from rhcsumo.control.guarded import describe, source_file, where_raised
+from rhcsumo.errors import ConfigError, DispatcherError, RhcsumoError
 from rhcsumo.sim.files import IDLE_ALGORITHMS
 
 _RHC = "rhcsumo.control.rhc.dispatcher:RhcDispatcher"
@@ -90,6 +91,13 @@ def _build(cfg: AnyDispatcherConfig, context: DispatchContext) -> Dispatcher:
             raise ValueError(
                 f"{cfg.class_path} could not be built with options {sorted(cfg.options)}: {exc}"
             ) from None
+        except (ValueError, KeyboardInterrupt, RhcsumoError):
+            raise
+        except (Exception, SystemExit) as exc:  # a user's constructor: name it, never exit
+            raise DispatcherError(
+                f"dispatcher {context.label}: building {cfg.class_path} raised {describe(exc)} "
+                f"(at {where_raised(exc, source_file(cls))})"
+            ) from exc
     if cfg.kind not in BUILTIN:
         raise ValueError(
             f"kind {cfg.kind!r} runs without the simulation; choose one of: "

@@ -33,9 +33,10 @@ from rhcsumo.config.scenario import Scenario
 from rhcsumo.control.clock import Clock
 from rhcsumo.control.dispatcher import Dispatcher
 from rhcsumo.control.fleet import FleetSchedule, schedule_summary
+from rhcsumo.control.guarded import guarded_call
 from rhcsumo.control.loop import Controller
 from rhcsumo.control.registry import make_dispatcher
-from rhcsumo.errors import RhcsumoError, TracesMissingError
+from rhcsumo.errors import DispatcherError, RhcsumoError, TracesMissingError
 from rhcsumo.experiment.inputs import RunInputs, for_dispatcher, prepare_inputs
 from rhcsumo.files import write_json, write_parquet
 from rhcsumo.network.road import load_network
@@ -119,7 +120,8 @@ def run_dispatcher(
             log.warning("run skipped: %s", exc)
         except RhcsumoError as exc:
             status, reason = "failed", str(exc)
-            log.error("run failed: %s", exc)
+            # a dispatcher's own code: its traceback, for its author
+            log.error("run failed: %s", exc, exc_info=isinstance(exc, DispatcherError))
         except Exception as exc:
             status, reason = "failed", f"{type(exc).__name__}: {exc}"
             log.exception("run failed with an unexpected error")
@@ -200,7 +202,15 @@ def _simulate(
         sim_cfg.end_s,
         sim_cfg.step_length_s,
         run_dir,
-        [*getattr(dispatcher, "sumo_options", list)(), *sim_cfg.sumo_options],
+        [
+            *guarded_call(
+                _label(dispatcher),
+                dispatcher,
+                "sumo_options()",
+                getattr(dispatcher, "sumo_options", list),
+            ),
+            *sim_cfg.sumo_options,
+        ],
         gui=sim_cfg.gui,
         model=sim_cfg.model,
     )
@@ -288,13 +298,27 @@ def _finish(run_dir: Path, run: _Run, status: str, reason: str) -> dict[str, Any
     return out
 
 
+def _dispatcher_extra(dispatcher: Any, name: str, out: dict[str, Any]) -> dict[str, Any]:
+    """The dispatcher's own ``tables()`` or ``summary()`` (empty without one). If its code
+    fails, the run's own tables and metrics are still written: the error goes to the log and
+    to ``dispatcher_NAME_error`` in ``out``."""
+    extra = getattr(dispatcher, name, None)
+    if extra is None:
+        return {}
+    try:
+        return dict(guarded_call(_label(dispatcher), dispatcher, f"{name}()", extra))
+    except DispatcherError as exc:
+        log.error("%s", exc)
+        out[f"dispatcher_{name}_error"] = str(exc)
+        return {}
+
+
 def _results(run_dir: Path, run: _Run) -> dict[str, Any]:
     """The run's tables, written, and the metrics computed from them."""
     out: dict[str, Any] = {}
     tables = run.recorder.tables(run.inputs.partition.n, run.dispatch_period_s)
     dispatcher = run.dispatcher
-    extra_tables = getattr(dispatcher, "tables", None)
-    tables.update(extra_tables() if extra_tables else {})
+    tables.update(_dispatcher_extra(dispatcher, "tables", out))
     out.update(
         write_tables(
             run_dir,
@@ -306,9 +330,7 @@ def _results(run_dir: Path, run: _Run) -> dict[str, Any]:
             (run.recorder.moving.speed, run.inputs.traced_moving),
         )
     )
-    extra = getattr(dispatcher, "summary", None)
-    if extra:
-        out.update(extra())
+    out.update(_dispatcher_extra(dispatcher, "summary", out))
     out.update(schedule_summary(run.schedule))
     out.update(teleport_counts(run_dir / "sumo.log"))
     out["demand_source"] = run.inputs.demand_source
@@ -386,3 +408,7 @@ def _background_routes(
             routes.elapsed_s,
         )
     return routes
+
+
+def _label(dispatcher: Any) -> str:
+    return str(getattr(dispatcher, "label", type(dispatcher).__name__))

@@ -127,13 +127,17 @@ from rhcsumo.control.dispatcher import BaseDispatcher
 
 
 class Failing(BaseDispatcher):
-    def __init__(self, context, fail=False):
+    def __init__(self, context, fail="no"):
         super().__init__(context)
         self.fail = fail
 
     def plan(self, *args, **kwargs):
-        if self.fail:
+        if self.fail == "raise":
             raise RuntimeError("this dispatcher fails on purpose")
+        if self.fail == "exit":
+            import sys
+
+            sys.exit(0)
         return super().plan(*args, **kwargs)
 """
 
@@ -146,19 +150,38 @@ def test_a_failed_run_does_not_stop_the_other_runs_of_a_sweep(tmp_path: Path):
     )
     write_scenario(tmp_path, base + f"output: {{folder: {tmp_path / 'out'}}}\n", "base.yaml")
     sweep = write_scenario(
-        tmp_path, "base: base.yaml\naxes:\n  dispatchers.f.options.fail: [true, false]\n", "s.yaml"
+        tmp_path,
+        "base: base.yaml\naxes:\n  dispatchers.f.options.fail: [raise, exit, 'no']\n",
+        "s.yaml",
     )
     done = run_cli("sweep", str(sweep), "--no-progress")
     assert done.returncode == 1
-    assert "1 not completed" in done.stdout
+    assert "2 not completed" in done.stdout
     last = done.stdout.strip().splitlines()[-1]
     assert last.startswith("not completed: ") and "/f failed in simulation" in last
-    assert "this dispatcher fails on purpose" in last
     table = pd.read_parquet(tmp_path / "out" / "s" / "results.parquet")
-    assert table["status"].tolist() == ["failed", "completed"]
+    assert table["status"].tolist() == ["failed", "failed", "completed"]
     assert table["failed_in"].iloc[0] == "simulation" and table["reason"].iloc[0]
+    # each reason names the dispatcher, its call, what it raised and where
+    raised, exited = table["reason"].iloc[0], table["reason"].iloc[1]
+    assert raised.startswith("dispatcher f: plan at 30 s raised RuntimeError: this dispatcher")
+    assert exited.startswith("dispatcher f: plan at 30 s raised SystemExit(0)")
+    assert all(f"{tmp_path / 'failing.py'} line" in r for r in (raised, exited))
     markers = sorted(p.parent.name for p in (tmp_path / "out" / "s").glob("*/complete.json"))
-    assert markers == [table["run_id"].iloc[1]]
+    assert markers == [table["run_id"].iloc[2]]
+
+
+def test_validate_names_a_dispatcher_module_that_exits_when_imported(tmp_path: Path):
+    (tmp_path / "exits.py").write_text("import sys\nsys.exit(0)\n")
+    base = GRID_RHC.replace(
+        "[{kind: rhc, alpha_m: 3000, beta_per_km: 0.001}]",
+        "[{kind: custom, name: f, class: exits.py:Exits}]",
+    )
+    scenario = write_scenario(tmp_path, base, "s.yaml")
+    done = run_cli("validate", str(scenario))
+    assert done.returncode != 0
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "exits.py failed: it called sys.exit(0)" in lines[0]
 
 
 def test_a_sweep_checks_every_run_before_the_first_starts(tmp_path: Path):
