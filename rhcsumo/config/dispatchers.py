@@ -74,8 +74,8 @@ class TraceCruiseDispatcherConfig(_Strict):
     kind: Literal["trace-cruise"]
     name: str | None = Field(None, pattern=_NAME, max_length=100)
     hail_radius_m: float = Field(200.0, gt=0, le=100_000)
-    move_horizon_s: float = Field(180.0, gt=0, le=3600)
-    cell_m: float = Field(400.0, gt=0, le=100_000)
+    move_horizon_s: float = Field(1200.0, gt=0, le=3600)
+    cell_m: float = Field(800.0, gt=0, le=100_000)
     min_samples: int = Field(30, ge=1, le=1_000_000)
     dwell_m: float = Field(50.0, ge=0, le=100_000)
     until_pickup: bool = True
