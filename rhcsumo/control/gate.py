@@ -9,8 +9,8 @@ the taxis that really move, then ``match``'s assignments
 (:meth:`OrderGate.check_assignments`). An order is refused, never sent, and counted under
 the first reason that applies:
 
-- ``malformed``: not a (taxi, reservation) or (taxi, edge, position) of two strings, or of two
-  strings and a number;
+- ``malformed``: not a (taxi, reservation) or (taxi, edge, position), as a tuple or a list, of
+  two strings, or of two strings and a number;
 - ``unknown_taxi``: not a taxi of the run's fleet;
 - ``second_order``: the taxi already has an order this tick (one order per taxi per tick);
 - ``taxi_not_vacant``: the taxi is not vacant at this tick (occupied, driving to a pickup, not
@@ -47,7 +47,6 @@ from rhcsumo.sim.types import FleetSnapshot
 
 log = logging.getLogger(__name__)
 
-REASONS = REFUSAL_REASONS
 LOGGED = 5  # refusals written to run.log; the rest are only counted
 
 
@@ -72,15 +71,20 @@ def _short(order: Any) -> str:
 class OrderGate:
     """Checks one dispatcher's orders (module doc). ``taxi_ids`` is the run's fleet,
     ``edge_length_m`` maps each taxi-usable edge to its length (m); ``label`` names the
-    dispatcher in the log."""
+    dispatcher in the log; refusals are counted into ``by_reason`` (a new Counter, or the
+    recorder's)."""
 
     def __init__(
-        self, label: str, taxi_ids: Sequence[str], edge_length_m: Mapping[str, float]
+        self,
+        label: str,
+        taxi_ids: Sequence[str],
+        edge_length_m: Mapping[str, float],
+        by_reason: Counter[str] | None = None,
     ) -> None:
         self.label = label
         self.taxi_index = {taxi: i for i, taxi in enumerate(taxi_ids)}
         self.edge_length_m = dict(edge_length_m)
-        self.by_reason: Counter[str] = Counter()
+        self.by_reason: Counter[str] = Counter() if by_reason is None else by_reason
         self._ordered: set[str] = set()  # the taxis with an order this tick
 
     @property
@@ -88,8 +92,8 @@ class OrderGate:
         return sum(self.by_reason.values())
 
     def refuse(self, now_s: float, order: Any, reason: str) -> None:
-        """Count ``order`` as refused for ``reason`` (one of :data:`REASONS`)."""
-        if reason not in REASONS:
+        """Count ``order`` as refused for ``reason`` (one of ``REFUSAL_REASONS``)."""
+        if reason not in REFUSAL_REASONS:
             raise ValueError(f"unknown refusal reason {reason!r}")
         if self.refused < LOGGED:
             log.warning(
@@ -151,7 +155,7 @@ class OrderGate:
 
     def _taxi(self, order: Any, size: int, fleet: FleetSnapshot) -> str:
         """The reason to refuse ``order`` for its shape or its taxi ('' if none)."""
-        if not isinstance(order, tuple) or len(order) != size:
+        if not isinstance(order, (tuple, list)) or len(order) != size:
             return "malformed"
         if not all(isinstance(part, str) for part in order[:2]):
             return "malformed"

@@ -41,16 +41,22 @@ def describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {clip(text, quote=False)}" if text else type(exc).__name__
 
 
-def guarded_call(label: str, owner: Any, call: str, fn: Callable[..., Any], *args: Any) -> Any:
-    """``fn(*args)``, with what it raises turned into a :class:`DispatcherError` (module doc);
-    ``owner`` is the dispatcher (or its class) whose file is named, ``call`` what the loop was
-    doing (``plan at 17:05:30``)."""
+def dispatcher_name(dispatcher: Any) -> str:
+    """The dispatcher's ``label``, else its class's name."""
+    return str(getattr(dispatcher, "label", type(dispatcher).__name__))
+
+
+def guarded_call(dispatcher: Any, call: str, fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)``, with what it raises turned into a :class:`DispatcherError` (module doc)
+    that names ``dispatcher`` (:func:`dispatcher_name`) and the file of its class, and
+    ``call``, what the loop was doing (``plan at 61230 s``)."""
     try:
         return fn(*args)
     except (KeyboardInterrupt, RhcsumoError):
         raise
     except (Exception, SystemExit) as exc:
-        file = source_file(owner)
+        file = source_file(dispatcher)
         raise DispatcherError(
-            f"dispatcher {label}: {call} raised {describe(exc)} (at {where_raised(exc, file)})"
+            f"dispatcher {dispatcher_name(dispatcher)}: {call} raised {describe(exc)} "
+            f"(at {where_raised(exc, file)})"
         ) from exc

@@ -33,7 +33,7 @@ from rhcsumo.control.clock import Clock
 from rhcsumo.control.dispatcher import Dispatcher, OpenRequest
 from rhcsumo.control.fleet import FleetSchedule
 from rhcsumo.control.gate import OrderGate
-from rhcsumo.control.guarded import guarded_call
+from rhcsumo.control.guarded import dispatcher_name, guarded_call
 from rhcsumo.control.rhc.bookkeeping import ForecastDemand
 from rhcsumo.output.recorder import Recorder
 from rhcsumo.output.repositions import RepositionTracker
@@ -62,7 +62,7 @@ class Controller:
     its predicted r^1; ``edge_xy`` (edge id -> network x-y, optional) places a reposition's
     target in its region (without it, taxis under way count where they are);
     ``edge_length_m`` (edge id -> metres) are the taxi-usable edges the order gate lets taxis
-    be sent to (default: ``edge_xy``'s edges, of unlimited length)."""
+    be sent to."""
 
     def __init__(
         self,
@@ -74,10 +74,11 @@ class Controller:
         sim: Simulator,
         recorder: Recorder,
         schedule: FleetSchedule | None = None,
+        *,
+        edge_length_m: Mapping[str, float],
         forecast: Any = None,
         intercept_repositioning: bool = False,
         edge_xy: Mapping[str, Any] | None = None,
-        edge_length_m: Mapping[str, float] | None = None,
     ) -> None:
         self.clock = clock
         self.partition = partition
@@ -100,11 +101,9 @@ class Controller:
         # plain tuples: the loop reads requests thousands of times, pandas rows are slow
         self.request_rows = list(requests[REQUEST_COLUMNS].itertuples(index=False, name=None))
         self.request_by_id = {row[0]: row for row in self.request_rows}
-        if edge_length_m is None:
-            edge_length_m = {edge: float("inf") for edge in self.edge_xy}
-        self.label = str(getattr(dispatcher, "label", type(dispatcher).__name__))
-        self.gate = OrderGate(self.label, recorder.taxi_ids, edge_length_m)
-        recorder.refusals = self.gate.by_reason
+        self.gate = OrderGate(
+            dispatcher_name(dispatcher), recorder.taxi_ids, edge_length_m, recorder.refusals
+        )
         self._slot = -1  # the current dispatch slot
         self._plan_s = float("nan")  # the time of its plan tick
 
@@ -199,8 +198,9 @@ class Controller:
         )
         repositions = self.gate.check_repositions(now, fleet, repositions)
         moved = {order.taxi for order in repositions}
+        under_way = self.repositions.under_way()  # of earlier orders
         # taxis under way to a station are not offered, unless interception is allowed
-        excluded = moved if self.intercept_repositioning else moved | self.repositions.under_way()
+        excluded = moved if self.intercept_repositioning else moved | under_way
         assignments = self._call(
             "match", now, self.dispatcher.match, now, fleet, open_requests, excluded
         )
@@ -209,7 +209,7 @@ class Controller:
             fleet,
             assignments,
             (r.reservation_id for r in open_requests),
-            self.repositions.under_way(),
+            under_way,
             self.intercept_repositioning,
         )
         index = self.recorder.taxi_index
@@ -261,7 +261,7 @@ class Controller:
 
     def _call(self, name: str, now: float, fn: Callable[..., Any], *args: Any) -> Any:
         """A call of the dispatcher's, guarded (:mod:`rhcsumo.control.guarded`)."""
-        return guarded_call(self.label, self.dispatcher, f"{name} at {now:.0f} s", fn, *args)
+        return guarded_call(self.dispatcher, f"{name} at {now:.0f} s", fn, *args)
 
     def _region_of_edge(self, edge: str) -> int:
         xy = self.edge_xy.get(edge)

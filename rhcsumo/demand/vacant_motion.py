@@ -114,25 +114,20 @@ def vacant_transitions(
     k = np.searchsorted(key, codes[candidates] * span + (np.floor(end_s) - time.min()), "right") - 1
     # k: the last record at or before the end time (same cab, as key is sorted and k >= i)
     k1 = np.minimum(k + 1, m - 1)
-    ok = (k + 1 < m) & (codes[k1] == codes[candidates])
-    if until_pickup:
-        # the first occupied record after each record (m where none)
-        first_occupied = np.where(occupied, np.arange(m), m)
-        first_occupied = np.minimum.accumulate(first_occupied[::-1])[::-1]
-        j = first_occupied[np.minimum(candidates + 1, m - 1)]
-        j = np.where(candidates + 1 < m, j, m)
-        jc = np.minimum(j, m - 1)
-        # to a pickup: j no later than the horizon, pairs i .. j - 2 vacant, j - 1 to j on duty
-        picked = (j <= k) & (j < m) & (codes[jc] == codes[candidates])
-        picked &= bad_before[np.maximum(jc - 1, 0)] - bad_before[candidates] == 0
-        picked &= on_duty[np.maximum(jc - 1, 0)]
-        # to the horizon: records i .. k vacant (no pickup by then), k to k + 1 on duty
-        ok &= (j > k) & (bad_before[k] - bad_before[candidates] == 0)
-        ok &= on_duty[np.minimum(k, m - 2)]
-    else:
-        picked = np.zeros(len(candidates), dtype=bool)
-        j = np.zeros(len(candidates), dtype=np.int64)
-        ok &= bad_before[k1] - bad_before[candidates] == 0  # pairs i .. k all good
+    # the first occupied record after each candidate (m where none)
+    first_occupied = np.minimum.accumulate(np.where(occupied, np.arange(m), m)[::-1])[::-1]
+    j = first_occupied[np.minimum(candidates + 1, m - 1)]
+    # to the horizon: records i .. k vacant (no pickup by then), pairs i .. k - 1 vacant and on
+    # duty, k to k + 1 on duty (without until_pickup, record k + 1 vacant too)
+    ok = (k + 1 < m) & (codes[k1] == codes[candidates]) & (j > k)
+    ok &= (bad_before[k] - bad_before[candidates] == 0) & on_duty[np.minimum(k, m - 2)]
+    if not until_pickup:
+        ok &= ~occupied[k1]
+    # to a pickup (j at or before the horizon, so of the same cab): pairs i .. j - 2 vacant and
+    # on duty, j - 1 to j on duty
+    before = np.maximum(np.minimum(j, m - 1) - 1, 0)
+    picked = (j <= k) & (bad_before[before] - bad_before[candidates] == 0) & on_duty[before]
+    picked &= until_pickup
     i, kk, kk1, end = candidates[ok], k[ok], k1[ok], end_s[ok]
     frac = (end - time[kk]) / (time[kk1] - time[kk])
     horizon_end = lonlat[kk] + frac[:, None] * (lonlat[kk1] - lonlat[kk])

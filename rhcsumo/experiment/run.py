@@ -203,12 +203,7 @@ def _simulate(
         sim_cfg.step_length_s,
         run_dir,
         [
-            *guarded_call(
-                _label(dispatcher),
-                dispatcher,
-                "sumo_options()",
-                getattr(dispatcher, "sumo_options", list),
-            ),
+            *guarded_call(dispatcher, "sumo_options()", getattr(dispatcher, "sumo_options", list)),
             *sim_cfg.sumo_options,
         ],
         gui=sim_cfg.gui,
@@ -306,7 +301,7 @@ def _dispatcher_extra(dispatcher: Any, name: str, out: dict[str, Any]) -> dict[s
     if extra is None:
         return {}
     try:
-        return dict(guarded_call(_label(dispatcher), dispatcher, f"{name}()", extra))
+        return dict(guarded_call(dispatcher, f"{name}()", extra))
     except DispatcherError as exc:
         log.error("%s", exc)
         out[f"dispatcher_{name}_error"] = str(exc)
@@ -408,7 +403,3 @@ def _background_routes(
             routes.elapsed_s,
         )
     return routes
-
-
-def _label(dispatcher: Any) -> str:
-    return str(getattr(dispatcher, "label", type(dispatcher).__name__))

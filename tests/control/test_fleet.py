@@ -58,7 +58,10 @@ def _run(fleet: TraceFleet, requests, dispatcher_script=None, end_s=400.0, outsi
     recorder = Recorder(requests, taxis, starts)
     d = Scripted(_context(taxis, starts), matches=dispatcher_script or {})
     clock = Clock(0.0, end_s, 1.0, 30.0, 300.0, 600.0)
-    Controller(clock, requests, PARTITION, 900.0, d, sim, recorder, schedule).run()
+    lengths = dict.fromkeys(EDGES, 100.0)
+    Controller(
+        clock, requests, PARTITION, 900.0, d, sim, recorder, schedule, edge_length_m=lengths
+    ).run()
     return sim, schedule, recorder.tables(PARTITION.n, 300.0)
 
 

@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rhcsumo.control.dispatcher import Assignment, Reposition
-from rhcsumo.control.gate import LOGGED, REASONS, OrderGate
+from rhcsumo.control.gate import LOGGED, OrderGate
+from rhcsumo.output.summary import REFUSAL_REASONS
 from rhcsumo.sim.states import TaxiState
 from rhcsumo.sim.types import FleetSnapshot
 from tests.control.test_loop import Scripted, _context, _requests, _run
@@ -111,6 +112,8 @@ def test_no_orders_and_orders_that_are_not_a_list_are_handled():
     assert gate.check_assignments(0.0, fleet, None, OPEN) == []
     assert gate.check_repositions(0.0, fleet, 42) == []  # not iterable: one malformed order
     assert gate.check_assignments(0.0, fleet, iter([("a", "res0")]), OPEN) == [("a", "res0")]
+    gate.check_repositions(30.0, fleet, [])
+    assert gate.check_repositions(30.0, fleet, [["b", "e0", 5]]) == [Reposition("b", "e0", 5.0)]
     assert gate.by_reason == {"malformed": 1}
     with pytest.raises(ValueError, match="unknown refusal reason"):
         gate.refuse(0.0, None, "because")
@@ -158,7 +161,7 @@ def test_what_passes_is_valid_and_every_order_is_either_passed_or_counted(
     moved = gate.check_repositions(0.0, fleet, repositions)
     assigned = gate.check_assignments(0.0, fleet, assignments, OPEN, under_way, intercept)
     assert len(moved) + len(assigned) + gate.refused == len(repositions) + len(assignments)
-    assert set(gate.by_reason) <= set(REASONS)
+    assert set(gate.by_reason) <= set(REFUSAL_REASONS)
     taxis = [o.taxi for o in moved] + [o.taxi for o in assigned]
     assert len(taxis) == len(set(taxis))  # one order per taxi
     for taxi in taxis:

@@ -16,6 +16,14 @@ from rhcsumo.control.guarded import guarded_call
 from rhcsumo.errors import DispatcherError, SolveError
 from tests.control.test_loop import _context, _requests, _run
 
+
+class _Mine:
+    """A dispatcher as far as the guard cares: a label, and a class in this file."""
+
+    label = "mine"
+
+
+MINE = _Mine()
 _EXCEPTIONS = [ValueError, RuntimeError, ZeroDivisionError, KeyError, MemoryError, OSError]
 
 
@@ -26,7 +34,7 @@ def test_any_exception_becomes_one_line_naming_the_dispatcher_and_the_call(kind,
         raise kind(message)
 
     with pytest.raises(DispatcherError) as caught:
-        guarded_call("mine", fail, "plan at 30 s", fail)
+        guarded_call(MINE, "plan at 30 s", fail)
     text = str(caught.value)
     assert text.startswith(f"dispatcher mine: plan at 30 s raised {kind.__name__}")
     assert "\n" not in text and "\r" not in text and len(text) < 600
@@ -37,7 +45,7 @@ def test_any_exception_becomes_one_line_naming_the_dispatcher_and_the_call(kind,
 @pytest.mark.parametrize("code", [0, 1, None, "bye"])
 def test_sys_exit_in_a_call_is_a_failure_not_an_exit(code):
     with pytest.raises(DispatcherError, match=r"raised SystemExit\(.*\): a dispatcher must not"):
-        guarded_call("mine", sys.exit, "match at 60 s", sys.exit, code)
+        guarded_call(MINE, "match at 60 s", sys.exit, code)
 
 
 def test_ctrl_c_and_the_projects_own_errors_pass_through():
@@ -48,10 +56,10 @@ def test_ctrl_c_and_the_projects_own_errors_pass_through():
         raise SolveError("no solution")
 
     with pytest.raises(KeyboardInterrupt):
-        guarded_call("mine", interrupt, "plan", interrupt)
+        guarded_call(MINE, "plan", interrupt)
     with pytest.raises(SolveError, match="no solution"):
-        guarded_call("mine", solver, "plan", solver)
-    assert guarded_call("mine", len, "plan", len, [1, 2]) == 2
+        guarded_call(MINE, "plan", solver)
+    assert guarded_call(MINE, "plan", len, [1, 2]) == 2
 
 
 class _ExitsInMatch(BaseDispatcher):
