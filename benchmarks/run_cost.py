@@ -58,6 +58,8 @@ def main() -> None:
     shared = ROOT.parent / "shared"
     if not (shared / "data" / "cabspotting").is_dir():
         raise SystemExit(f"the traces are needed beside the project ({shared})")
+    if args.ref == "HEAD":
+        raise SystemExit("--ref must name an older commit than HEAD")
     times: dict[str, list[float]] = {"HEAD": [], args.ref: []}
     with tempfile.TemporaryDirectory(dir=ROOT.parent, prefix=".run-cost-") as tmp:
         for k in range(args.repeats):

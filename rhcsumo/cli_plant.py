@@ -8,7 +8,7 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-from rhcsumo.network.speeds import SPEED_LIMIT_NAMES
+from rhcsumo.network.speeds import SPEED_HELP, SPEED_LIMIT_NAMES
 
 
 def add_plant_commands(commands: argparse._SubParsersAction) -> None:
@@ -25,8 +25,7 @@ def add_plant_commands(commands: argparse._SubParsersAction) -> None:
         "--speed-limits",
         default="none",
         choices=SPEED_LIMIT_NAMES,
-        help="legal default speeds of roads that OSM gives no maxspeed (us-ca: California's "
-        "25 mph; default none: SUMO's type map)",
+        help=SPEED_HELP,
     )
     calibrate = commands.add_parser(
         "calibrate",

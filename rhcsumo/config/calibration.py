@@ -22,7 +22,7 @@ from typing import Any
 from pydantic import Field, ValidationError, model_validator
 
 from rhcsumo.config.base import LocalDate, _Strict
-from rhcsumo.config.loading import format_validation_error, parse_key_path, read_yaml
+from rhcsumo.config.loading import based_on, format_validation_error, read_yaml
 from rhcsumo.errors import ConfigError
 
 
@@ -102,8 +102,6 @@ class CalibrationConfig(_Strict):
 def load_calibration(path: str | Path) -> tuple[CalibrationConfig, dict[str, Any], Path]:
     """The calibration file, the base scenario as a mapping with ``set`` applied, and the
     folder the base's paths are relative to; ConfigError (one line) on a bad file."""
-    from rhcsumo.config.loading import set_value
-
     path = Path(path)
     data = read_yaml(path)
     if "levers" not in data and any(k in data for k in ("simulation", "axes", "replay")):
@@ -115,10 +113,5 @@ def load_calibration(path: str | Path) -> tuple[CalibrationConfig, dict[str, Any
         spec = CalibrationConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(str(path), exc, CalibrationConfig)) from None
-    base_path = (path.resolve().parent / spec.base).resolve()
-    if not base_path.is_file():
-        raise ConfigError(f"{path}: base scenario not found: {base_path}")
-    base = read_yaml(base_path)
-    for key, value in spec.set.items():
-        base = set_value(base, parse_key_path(key, f"{path}: set.{key}"), value, f"{path}: set")
-    return spec, base, base_path.parent
+    base, base_dir = based_on(path, spec.base, spec.set)
+    return spec, base, base_dir

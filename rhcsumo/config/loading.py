@@ -369,3 +369,36 @@ def load_history_scenario(
         return model.model_validate(data, context={"base_dir": path.resolve().parent})
     except ValidationError as exc:
         raise ConfigError(format_validation_error(source, exc, model)) from None
+
+
+def check_overlaps(paths: list[list[str | int]], source: str) -> None:
+    """ConfigError when one key path is inside another (``fleet`` and ``fleet.size``): which
+    value wins would depend on their order."""
+    for i, a in enumerate(paths):
+        for b in paths[i + 1 :]:
+            short, long_ = sorted((a, b), key=len)
+            if long_[: len(short)] == short:
+                names = " and ".join(".".join(map(str, p)) for p in (short, long_))
+                raise ConfigError(
+                    f"{source}: axes {clip(names, 200, quote=False)} overlap (one is inside the "
+                    "other); give one of them"
+                )
+
+
+def based_on(path: Path, base: Any, fixed: Any) -> tuple[dict[str, Any], Path]:
+    """The scenario mapping a sweep or calibration file ``path`` builds on: its ``base`` file
+    (relative to ``path``) with the ``set`` overrides ``fixed`` applied, and the base's folder
+    (what the base's own paths are relative to); ConfigError (one line) otherwise."""
+    base_path = (Path(path).resolve().parent / base).resolve()
+    if not base_path.is_file():
+        raise ConfigError(f"{path}: base scenario not found: {base_path}")
+    data = read_yaml(base_path)
+    fixed = fixed or {}
+    if not isinstance(fixed, dict):
+        raise ConfigError(f"{path}: set must be a mapping of key paths to values")
+    check_overlaps([parse_key_path(k, f"{path}: set.{clip(k)}") for k in fixed], f"{path}: set")
+    for key, value in fixed.items():
+        data = set_value(
+            data, parse_key_path(key, f"{path}: set.{clip(key)}"), value, f"{path}: set.{key}"
+        )
+    return data, base_path.parent

@@ -31,7 +31,8 @@ from typing import Any
 import pandas as pd
 import yaml
 
-from rhcsumo.config.calibration import CalibrationConfig, SearchConfig, load_calibration
+from rhcsumo.config.calibration import SearchConfig, load_calibration
+from rhcsumo.config.dispatchers import dispatcher_label
 from rhcsumo.config.loading import parse_key_path, set_value
 from rhcsumo.errors import ConfigError, RhcsumoError
 from rhcsumo.experiment.executors import LocalExecutor
@@ -70,7 +71,6 @@ def secant_search(
 
 @dataclass
 class _Context:
-    spec: CalibrationConfig
     path: Path
     base: dict[str, Any]
     base_dir: Path
@@ -83,21 +83,33 @@ def _slug(label: str) -> str:
     return re.sub(r"[^a-z0-9.]+", "-", label.lower()).strip("-")
 
 
-def _evaluate(ctx: _Context, label: str, overrides: dict[str, Any], dates: list[str]) -> dict:
-    """One plant on some days: the sweep's runs, their plant checks pooled."""
-    data = ctx.base
+def _runs(
+    path: Path | str,
+    base: dict[str, Any],
+    base_dir: Path,
+    label: str,
+    overrides: dict[str, Any],
+    dates: list[str],
+) -> list[Any]:
+    """The base scenario with ``overrides``, one run per date, checked to have the one
+    dispatcher that runs SUMO a calibration needs."""
+    data = base
     for key, value in overrides.items():
-        where = f"{ctx.path}: {label}: {key}"
+        where = f"{path}: {label}: {key}"
         data = set_value(data, parse_key_path(key, where), value, where)
-    runs = expand(
-        data, {"demand.date": list(dates)}, source=f"{ctx.path} ({label})", base_dir=ctx.base_dir
-    )
-    simulated = [d for d in runs[0].scenario.dispatchers if d.kind != "historical"]
-    if len(runs[0].scenario.dispatchers) != 1 or not simulated:
+    runs = expand(data, {"demand.date": list(dates)}, source=f"{path} ({label})", base_dir=base_dir)
+    dispatchers = runs[0].scenario.dispatchers
+    if len(dispatchers) != 1 or dispatchers[0].kind == "historical":
         raise ConfigError(
-            f"{ctx.path}: the base scenario of a calibration has one dispatcher that runs SUMO "
+            f"{path}: the base scenario of a calibration has one dispatcher that runs SUMO "
             "(nearest, say); give it dispatchers: [{kind: nearest}] in set"
         )
+    return runs
+
+
+def _evaluate(ctx: _Context, label: str, overrides: dict[str, Any], dates: list[str]) -> dict:
+    """One plant on some days: the sweep's runs, their plant checks pooled."""
+    runs = _runs(ctx.path, ctx.base, ctx.base_dir, label, overrides, dates)
     folder = ctx.folder / "evaluations" / _slug(label)
     result = run_sweep(runs, folder, ctx.executor, show_progress=ctx.show_progress)
     bad = result.table[result.table["status"] != "completed"] if len(result.table) else []
@@ -107,7 +119,8 @@ def _evaluate(ctx: _Context, label: str, overrides: dict[str, Any], dates: list[
         )
     frames, summaries = [], []
     for run in runs:
-        run_dir = next(p for p in (folder / run.run_id).iterdir() if p.is_dir())
+        # the dispatcher's own folder: a resumed sweep keeps unfinished ones beside it
+        run_dir = folder / run.run_id / dispatcher_label(run.scenario.dispatchers[0])
         summaries.append(pd.read_json(run_dir / "summary.json", typ="series"))
         rides_file = run_dir / "plant_rides.parquet"
         if rides_file.is_file():
@@ -185,16 +198,7 @@ def planned_scenarios(path: str | Path) -> list[tuple[str, Any]]:
     ]
     out = []
     for label, overrides, dates in plans:
-        data = base
-        for key, value in overrides.items():
-            where = f"{path}: {label}: {key}"
-            data = set_value(data, parse_key_path(key, where), value, where)
-        runs = expand(
-            data,
-            {"demand.date": dates or list(spec.fit_dates)},
-            source=f"{path} ({label})",
-            base_dir=base_dir,
-        )
+        runs = _runs(path, base, base_dir, label, overrides, dates or list(spec.fit_dates))
         out += [(f"{label}, {run.scenario.demand.date}", run.scenario) for run in runs]
     return out
 
@@ -213,7 +217,6 @@ def run_calibration(path: str | Path, jobs: int | None, show_progress: bool = Tr
     folder = scenario.output.folder / (spec.name or path.stem)
     folder.mkdir(parents=True, exist_ok=True)
     ctx = _Context(
-        spec,
         path,
         base,
         base_dir,
@@ -236,9 +239,9 @@ def run_calibration(path: str | Path, jobs: int | None, show_progress: bool = Tr
                 found[x] = _evaluate(ctx, f"{lever.name} {x:g}", {**current, **keys}, fit)
                 return _ratio(found[x])
 
-            value, _ = secant_search(ratio_at, lever.search, _ratio(steps[-1]))
+            value, tried = secant_search(ratio_at, lever.search, _ratio(steps[-1]))
             values = dict.fromkeys(lever.search.keys, value)
-            ev = {**found[value], "tried": {f"{x:g}": _ratio(e) for x, e in found.items()}}
+            ev = {**found[value], "tried": {f"{x:g}": ratio for x, ratio in tried}}
         ev["about"] = lever.about
         lever_values[lever.name] = values
         current.update(values)

@@ -45,7 +45,14 @@ from typing import Any
 import numpy as np
 
 from rhcsumo.config.limits import MAX_RUNS
-from rhcsumo.config.loading import parse_key_path, read_yaml, set_value, validate_scenario
+from rhcsumo.config.loading import (
+    based_on,
+    check_overlaps,
+    parse_key_path,
+    read_yaml,
+    set_value,
+    validate_scenario,
+)
 from rhcsumo.config.scenario import Scenario
 from rhcsumo.errors import ConfigError, clip
 
@@ -120,20 +127,6 @@ def axis_values(key: str, spec: Any, source: str) -> list[Any]:
     return [float(v) for v in values]
 
 
-def _check_overlaps(paths: list[list[str | int]], source: str) -> None:
-    """ConfigError when one axis is inside another (``fleet`` and ``fleet.size``): which value
-    wins would depend on their order."""
-    for i, a in enumerate(paths):
-        for b in paths[i + 1 :]:
-            short, long_ = sorted((a, b), key=len)
-            if long_[: len(short)] == short:
-                names = " and ".join(".".join(map(str, p)) for p in (short, long_))
-                raise ConfigError(
-                    f"{source}: axes {clip(names, 200, quote=False)} overlap (one is inside the "
-                    "other); give one of them"
-                )
-
-
 def _check_runs(count: int, where: str) -> None:
     """ConfigError when an axis, or the axes together, make more runs than a command may."""
     if count > MAX_RUNS:
@@ -192,7 +185,7 @@ def expand(
         _check_runs(math.prod(len(v) for v in values.values()), f"{source}: the axes together")
     else:
         _check_runs(max(len(v) for v in values.values()), f"{source}: the axes")
-    _check_overlaps(list(paths.values()), source)
+    check_overlaps(list(paths.values()), source)
     runs: list[Run] = []
     seen: dict[str, dict[str, Any]] = {}
     for params in combinations(values, mode, source):
@@ -236,13 +229,5 @@ def read_sweep(path: str | Path) -> tuple[dict[str, Any], Any, str, Path]:
         raise ConfigError(
             f"{path}: base must be the path of a scenario file (got {clip(data['base'])})"
         )
-    base_path = (path.resolve().parent / data["base"]).resolve()
-    base = read_yaml(base_path)
-    fixed = data.get("set") or {}
-    if not isinstance(fixed, dict):
-        raise ConfigError(f"{path}: set must be a mapping of key paths to values")
-    _check_overlaps([parse_key_path(k, f"{path}: set.{clip(k)}") for k in fixed], f"{path}: set")
-    for key, value in fixed.items():
-        key_path = parse_key_path(key, f"{path}: set.{clip(key)}")
-        base = set_value(base, key_path, value, f"{path}: set.{key}")
-    return base, data["axes"], data.get("mode", "product"), base_path.parent
+    base, base_dir = based_on(path, data["base"], data.get("set"))
+    return base, data["axes"], data.get("mode", "product"), base_dir

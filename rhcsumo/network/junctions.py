@@ -23,7 +23,6 @@ MINOR_TYPES = frozenset(
 )
 MIN_APPROACHES = 3
 CONVERTED_TYPES = frozenset({"priority", "priority_stop", "right_before_left"})
-ALL_WAY_STOP_RULES = ("none", "minor")
 
 
 def all_way_stop_nodes(nodes: list[tuple[str, str, list[str]]]) -> list[str]:

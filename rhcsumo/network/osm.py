@@ -281,7 +281,11 @@ def _netconvert_env() -> dict[str, str]:
     return {**os.environ, "SUMO_HOME": str(home), "PROJ_DATA": proj, "PROJ_LIB": proj}
 
 
-def _run_netconvert(argv: list[str], cwd: Path, osm_path: Path) -> None:
+def _run_netconvert(
+    argv: list[str], cwd: Path, osm_path: Path, failed: str = "netconvert failed"
+) -> None:
+    """Run netconvert in ``cwd``; a NetworkError naming ``osm_path`` (the input) and what
+    ``failed`` if it fails or writes no ``--output-file``."""
     out = Path(cwd) / argv[argv.index("--output-file") + 1]
     done = subprocess.run(
         argv, cwd=cwd, env=_netconvert_env(), capture_output=True, text=True, check=False
@@ -293,7 +297,7 @@ def _run_netconvert(argv: list[str], cwd: Path, osm_path: Path) -> None:
         raise NetworkError(
             f"{osm_path}: no road that a taxi can use in this extract (netconvert: {message})"
         )
-    raise NetworkError(f"{osm_path}: netconvert failed: {message}")
+    raise NetworkError(f"{osm_path}: {failed}: {message}")
 
 
 def netconvert_error(stderr: str, stdout: str = "") -> str:

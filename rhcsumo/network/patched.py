@@ -15,13 +15,11 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
-import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rhcsumo.errors import NetworkError
 from rhcsumo.files import sha256_of
 from rhcsumo.network.speeds import SpeedPatch
 
@@ -59,9 +57,9 @@ def _build(
     tls_cycle_s: float | None,
     target: Path,
 ) -> None:
-    from rhcsumo.network.osm import _read_net
+    from rhcsumo.network.road import read_sumolib_net
 
-    net = _read_net(network_file, network_file)
+    net = read_sumolib_net(network_file)
     done = apply_corrections(net, network_file, target, speed_limits, all_way_stops, tls_cycle_s)
     log.info(
         "network %s: speed limits %s on %d edges, %d all-way stops, light cycles %s -> %s",
@@ -95,11 +93,15 @@ def apply_corrections(
     one netconvert call; nothing is written when no correction changes anything. Used here and
     by the last pass of :func:`rhcsumo.network.osm.build_network`."""
     from rhcsumo.network.junctions import all_way_stop_nodes, net_nodes, nodes_xml
-    from rhcsumo.network.osm import _netconvert_env, netconvert_error
+    from rhcsumo.network.osm import _run_netconvert
     from rhcsumo.network.speeds import net_edges, speed_patch, sumo_typemap, type_speeds
+
+    if speed_limits == "none":  # nothing to compare with SUMO's type map
+        edges = SpeedPatch("none", (), {})
+    else:
+        edges = speed_patch(net_edges(net), type_speeds(sumo_typemap()), speed_limits)
     from rhcsumo.sim.sumo_home import sumo_binary
 
-    edges = speed_patch(net_edges(net), type_speeds(sumo_typemap()), speed_limits)
     stops = tuple(all_way_stop_nodes(net_nodes(net))) if all_way_stops == "minor" else ()
     options: list[str] = []
     files: dict[str, str] = {}
@@ -119,14 +121,7 @@ def apply_corrections(
             (work / name).write_text(text, encoding="utf-8")
         argv = [sumo_binary("netconvert"), "--sumo-net-file", str(Path(network_file).resolve())]
         argv += [*options, "--output-file", "patched.net.xml.gz"]
-        done = subprocess.run(
-            argv, cwd=work, env=_netconvert_env(), capture_output=True, text=True, check=False
-        )
-        if done.returncode != 0 or not (work / "patched.net.xml.gz").is_file():
-            message = netconvert_error(done.stderr, done.stdout) or f"exit {done.returncode}"
-            raise NetworkError(
-                f"{network_file}: applying the plant's corrections failed: {message}"
-            )
+        _run_netconvert(argv, work, network_file, "applying the plant's corrections failed")
         os.replace(work / "patched.net.xml.gz", target)
     shown = ("netconvert", "--sumo-net-file", Path(network_file).name, *options)
     return Corrections(edges, stops, (*shown, "--output-file", Path(target).name))

@@ -28,6 +28,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from xml.sax.saxutils import quoteattr
 
 from rhcsumo.errors import NetworkError
 
@@ -73,7 +74,9 @@ class SpeedPatch:
 
     def patch_xml(self) -> str:
         lines = ["<edges>"]
-        lines += [f'    <edge id="{edge}" speed="{speed:.2f}"/>' for edge, speed in self.edges]
+        lines += [
+            f'    <edge id={quoteattr(edge)} speed="{speed:.2f}"/>' for edge, speed in self.edges
+        ]
         lines.append("</edges>")
         return "\n".join(lines) + "\n"
 

@@ -20,11 +20,14 @@ twin in the traces. Pure functions over arrays and frames (no SUMO):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from rhcsumo.demand import history
 
 # An interval counts as moving when its mean speed is at least this (3.6 km/h): a parked taxi's
 # GPS drifts by a few metres, a taxi in slow traffic covers 30 m in 30 s.
@@ -138,28 +141,23 @@ def traced_moving_speed(
     in the same state, both in the window and inside the network's area (``inside``, one flag
     per record), at most ``gap_s`` apart, measured along the straight line between them.
     ``records`` is sorted by taxi then time, as :mod:`rhcsumo.demand.traces` gives it."""
-    from rhcsumo.demand.history import KM_PER_DEG_LAT, KM_PER_DEG_LON
-
     out = MovingSpeed()
     if len(records) < 2:
         return out
-    taxi = records["taxi"].cat.codes.to_numpy()
+    # per pair: 0 across two cabs and over gaps (history.pair_values_per_record)
+    km, dt = (v[:-1] for v in history.pair_values_per_record(records, gap_s, ("straight_km", "dt")))
     t = records["time"].to_numpy().astype(float) - midnight_unix_s
-    lat, lon = records["lat"].to_numpy(), records["lon"].to_numpy()
     occupied = records["occupied"].to_numpy()
     inside = np.asarray(inside, bool)
-    dt = np.diff(t)
     pair = (
-        (taxi[1:] == taxi[:-1])
+        (dt > 0)
         & (occupied[1:] == occupied[:-1])
-        & (dt > 0)
-        & (dt <= gap_s)
         & inside[1:]
         & inside[:-1]
         & (t[:-1] >= begin_s)
         & (t[1:] <= end_s)
     )
-    metres = 1000 * np.hypot(np.diff(lat) * KM_PER_DEG_LAT, np.diff(lon) * KM_PER_DEG_LON)
+    metres = 1000 * km
     for code, state in enumerate(STATES):
         mine = pair & (occupied[:-1] == code)
         out.add(state, t[:-1][mine], metres[mine], dt[mine])
@@ -198,6 +196,17 @@ def _ride_figures(rides: pd.DataFrame) -> dict[str, float]:
     return out
 
 
+def _moving_figures(
+    sumo: MovingSpeed | None, traced: MovingSpeed | None, hour: int | None = None
+) -> dict[str, float]:
+    """``{side}_{state}_moving_kmh`` of both sides, over all hours or in one (NaN without)."""
+    return {
+        f"{side}_{state}_moving_kmh": moving.kmh(state, hour) if moving is not None else math.nan
+        for side, moving in (("sumo", sumo), ("trace", traced))
+        for state in STATES
+    }
+
+
 def plant_summary(
     rides: pd.DataFrame,
     sumo_moving: MovingSpeed | None,
@@ -209,11 +218,7 @@ def plant_summary(
     if rides.empty and traced_moving is None:
         return {}
     out: dict[str, Any] = {f"plant_{k}": v for k, v in _ride_figures(rides).items()}
-    for side, moving in (("sumo", sumo_moving), ("trace", traced_moving)):
-        for state in STATES:
-            out[f"plant_{side}_{state}_moving_kmh"] = (
-                moving.kmh(state) if moving is not None else float("nan")
-            )
+    out.update({f"plant_{k}": v for k, v in _moving_figures(sumo_moving, traced_moving).items()})
     hours = set(rides["hour"].astype(int)) if not rides.empty else set()
     for moving in (sumo_moving, traced_moving):
         if moving is not None:
@@ -226,11 +231,7 @@ def plant_summary(
             figures.update(_ride_figures(mine))
         else:
             figures["rides"] = len(mine)
-        for side, moving in (("sumo", sumo_moving), ("trace", traced_moving)):
-            for state in STATES:
-                figures[f"{side}_{state}_moving_kmh"] = (
-                    moving.kmh(state, hour) if moving is not None else float("nan")
-                )
+        figures.update(_moving_figures(sumo_moving, traced_moving, hour))
         by_hour[f"{hour:02d}"] = figures
     out["plant_by_hour"] = by_hour
     return out

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -176,7 +175,6 @@ def test_the_page_gives_each_levers_share_of_the_gap():
     assert "| drivers |  | 1.000 (1.00-1.00) | 1.000 | +50% |" in page
     assert "| drivers alone | 0.900 (0.90-0.90) | +0.150 |" in page
     assert "network.speed_limits: us-ca" in page
-    assert np.isfinite(steps[0]["pooled"]["time_ratio"]["p50"])
 
 
 def test_validate_checks_every_planned_run_and_commands_name_the_file_kind():

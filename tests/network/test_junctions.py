@@ -54,6 +54,47 @@ def test_the_patched_network_keeps_its_edges_and_is_cached(tmp_path: Path):
     assert {n.getType() for n in _net(both).getNodes()} == {n.getType() for n in after.getNodes()}
 
 
+CROSSING_NODES = """<nodes>
+  <node id="c" x="0" y="0" type="priority"/>
+  <node id="n" x="0" y="100"/><node id="s" x="0" y="-100"/>
+  <node id="e" x="100" y="0"/><node id="w" x="-100" y="0"/>
+</nodes>"""
+TYPES = '<types><type id="highway.residential" priority="3" numLanes="1" speed="13.89"/></types>'
+
+
+def test_a_crossing_of_residential_streets_becomes_an_all_way_stop(tmp_path: Path):
+    import subprocess
+
+    from rhcsumo.sim.sumo_home import sumo_binary
+
+    arms = [("n", "c"), ("c", "n"), ("s", "c"), ("c", "s"), ("e", "c"), ("c", "e")]
+    arms += [("w", "c"), ("c", "w")]
+    edges = "".join(
+        f'<edge id="{a}{b}" from="{a}" to="{b}" type="highway.residential"/>' for a, b in arms
+    )
+    (tmp_path / "x.nod.xml").write_text(CROSSING_NODES, encoding="utf-8")
+    (tmp_path / "x.edg.xml").write_text(f"<edges>{edges}</edges>", encoding="utf-8")
+    (tmp_path / "x.typ.xml").write_text(TYPES, encoding="utf-8")
+    source = tmp_path / "x.net.xml.gz"
+    subprocess.run(
+        [
+            *(sumo_binary("netconvert"), "-n", "x.nod.xml", "-e", "x.edg.xml"),
+            *("-t", "x.typ.xml", "-o", str(source)),
+        ],
+        cwd=tmp_path,
+        check=True,
+        capture_output=True,
+    )
+    types = {n.getID(): n.getType() for n in _net(source).getNodes()}
+    assert types["c"] == "priority"
+    patched = patched_network(source, "none", "minor", tmp_path / "cache")
+    after = {n.getID(): n.getType() for n in _net(patched).getNodes()}
+    assert after["c"] == "allway_stop"
+    assert {k: v for k, v in after.items() if k != "c"} == {
+        k: v for k, v in types.items() if k != "c"
+    }
+
+
 def test_light_cycles_are_rebuilt_with_the_cycle_asked(tmp_path: Path):
     import subprocess
 

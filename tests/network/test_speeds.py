@@ -55,3 +55,16 @@ def test_sumos_type_map_is_read(tmp_path):
     assert type_speeds(typemap) == {"highway.residential": 13.89}
     with pytest.raises(NetworkError, match="type map"):
         type_speeds(tmp_path / "missing.typ.xml")
+
+
+def test_the_scenario_key_offers_exactly_the_speed_tables_there_are():
+    # the config cannot import the network package (it is upstream of it): the two lists are
+    # kept apart, and this keeps them equal
+    import typing
+
+    from rhcsumo.config.sections import NetworkConfig
+    from rhcsumo.network.speeds import SPEED_LIMIT_NAMES
+
+    annotation = NetworkConfig.model_fields["speed_limits"].annotation
+    choices = {a for arg in typing.get_args(annotation) for a in typing.get_args(arg)}
+    assert choices == set(SPEED_LIMIT_NAMES)
