@@ -24,6 +24,9 @@ TEXT_KEYS = ("status", "demand_source")  # rows that are words, not numbers
 METRICS = tuple(key for key, _, _ in COMPARISON_ROWS if key and key not in TEXT_KEYS)
 # Measures of the machine rather than of the method: no paired differences.
 MACHINE_KEYS = ("peak_rss_mb", "wall_time_s", "real_time_factor")
+# Measures of the traces, the same for every method of a date: their differences are 0 by
+# construction, so the paired table leaves them out.
+TRACE_KEYS = ("plant_trace_occupied_moving_kmh", "plant_trace_vacant_moving_kmh")
 
 
 def _number_format(fmt: str) -> tuple[str, float]:
@@ -131,17 +134,25 @@ def replication_markdown(table: pd.DataFrame, baseline: str | None) -> str:
         "| metric | " + " | ".join(f"{label} − {baseline}" for label in others) + " |",
         "|---|" + "---:|" * len(others),
     ]
+    # a row no pair measured (every cell "-": the baseline or every other method lacks it)
+    # is left out, and so is a section heading left with no row under it
+    heading = None
     for key, name, fmt in COMPARISON_ROWS:
         if not key:
-            lines.append(f"| **{name}** |" + " |" * len(others))
+            heading = f"| **{name}** |" + " |" * len(others)
             continue
-        if key in TEXT_KEYS or key in MACHINE_KEYS:
+        if key in TEXT_KEYS or key in MACHINE_KEYS or key in TRACE_KEYS:
             continue
         column = []
         for label in others:
             mean, half, n = diffs.get((key, label), (math.nan, math.nan, 0))
             cell = interval_cell(mean, half, n, fmt, signed=True)
             column.append(cell + (" *" if abs(mean) > half else ""))
+        if all(cell == "-" for cell in column):
+            continue
+        if heading is not None:
+            lines.append(heading)
+            heading = None
         lines.append(f"| {name} | " + " | ".join(column) + " |")
     return "\n".join(lines)
 

@@ -134,8 +134,24 @@ def test_the_tables_of_the_comparison():
     assert "| idle km (empty) | -2.0 ± 0.0 (2) * | -10.0 ± 0.0 (3) * |" in paired
     assert "| requests | -0.5 ± 0.0 (2) * | 0.0 ± 0.0 (3) |" in paired
     assert "status" not in paired and "wall time" not in paired and "demand from" not in paired
+    # rows no pair measured, and headings left with nothing under them, are left out of the
+    # paired table (the intervals keep them)
+    assert "| wait mean [s] |" not in paired and "**RHC rounding" not in paired
+    assert "**RHC rounding" in intervals and "**repositioning**" not in paired
     alone = replication_markdown(table, None)
     assert "No paired differences: no baseline" in alone
+
+
+def test_the_traces_own_figures_are_not_paired():
+    # the traced cabs' moving speed is the same for every method of a date: a difference of 0
+    # by construction, not a result
+    table = run_rows().assign(
+        plant_trace_occupied_moving_kmh=18.0, plant_sumo_occupied_moving_kmh=20.0
+    )
+    intervals, paired = replication_markdown(table, "nearest").split("Paired differences")
+    assert intervals.count("    traced [km/h]") >= 1
+    assert "occupied moving speed, SUMO [km/h]" in paired
+    assert "    traced [km/h] | 0.0" not in paired
 
 
 def test_the_written_comparison_and_its_figures(tmp_path: Path):
